@@ -1,0 +1,38 @@
+"""Inertial parameters of the 24 rigid body segments, whatever their source.
+
+Frames: every quantity is in SMPL's rest frame (y up, z forward, x left), relative to the
+segment's own joint (segment ``j`` moves with joint ``j``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SegmentInertia:
+    """Mass, centre of mass and rotational inertia of each segment.
+
+    Attributes
+    ----------
+    mass_kg : (24,) kg.
+    com_m : (24, 3) m, segment COM in the rest frame, relative to the segment's joint.
+    inertia_kgm2 : (24, 3, 3) kg·m², about the segment COM, rest-frame axes.
+    source : str
+        ``"segment_arrays"`` (from ``seq.npz``), ``"body_model_file"`` or ``"de_leva"``.
+    notes : dict
+        Provenance written into outputs (file name, density, gender table, ...).
+    """
+
+    mass_kg: np.ndarray
+    com_m: np.ndarray
+    inertia_kgm2: np.ndarray
+    source: str
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Sum of the segment masses, kg."""
+        return float(np.sum(self.mass_kg))

@@ -1,0 +1,1 @@
+"""Dataset adapters and runs that turn published datasets into ``seq.npz`` sequences."""

@@ -1,0 +1,93 @@
+"""Synthetic ``seq.npz`` sequences: a nominal SMPL skeleton and smooth random motion.
+
+Used by the tests and benchmarks wherever real (licence-gated) SMPL data would be needed. The
+arrays follow the ``seq.npz`` contract exactly (``shared/spec/seq_npz.md``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+# Joint positions (m) of a neutral SMPL body in its rest pose, canonical y-up frame, rounded to
+# the millimetre. Approximate values, good enough for a realistic skeleton in tests.
+NOMINAL_REST_JOINTS_M = np.array([
+    [-0.002, -0.223, 0.028], [0.070, -0.314, 0.024], [-0.068, -0.315, 0.022],
+    [-0.003, -0.104, 0.001], [0.104, -0.699, 0.013], [-0.105, -0.695, 0.010],
+    [0.005, 0.030, 0.009], [0.088, -1.106, -0.025], [-0.091, -1.108, -0.030],
+    [0.001, 0.089, 0.035], [0.118, -1.164, 0.093], [-0.115, -1.162, 0.098],
+    [-0.014, 0.295, 0.015], [0.072, 0.210, 0.009], [-0.082, 0.205, 0.005],
+    [0.010, 0.357, 0.066], [0.172, 0.230, -0.012], [-0.190, 0.230, -0.010],
+    [0.437, 0.214, -0.043], [-0.451, 0.222, -0.032], [0.706, 0.226, -0.044],
+    [-0.711, 0.222, -0.043], [0.788, 0.215, -0.056], [-0.795, 0.212, -0.051],
+])
+
+#: Rotation taking SMPL's y-up rest frame to the z-up world (a +90° turn about x).
+Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def nominal_rest_offsets() -> np.ndarray:
+    """Rest-pose offset of each joint from its parent, (24, 3) m, rest frame; row 0 is zero."""
+    from forcelabel.skeleton import PARENTS
+
+    offsets = np.zeros((24, 3))
+    for j in range(1, 24):
+        offsets[j] = NOMINAL_REST_JOINTS_M[j] - NOMINAL_REST_JOINTS_M[PARENTS[j]]
+    return offsets
+
+
+def _rotvec_from_matrix(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def random_smooth_motion(
+    num_frames: int,
+    fps: float = 30.0,
+    seed: int = 0,
+    joint_amplitude_rad: float = 0.3,
+    root_amplitude_m: float = 0.2,
+    max_frequency_hz: float = 1.5,
+) -> dict[str, np.ndarray]:
+    """A smooth random motion of the nominal body as ``seq.npz`` arrays.
+
+    Every joint angle and the root position are sums of three sinusoids with random phases and
+    frequencies below ``max_frequency_hz``; the root orientation turns the body upright (z-up)
+    and adds a slow random wobble. Deterministic for a given ``seed``.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(num_frames) / fps
+
+    def sinusoids(shape: tuple[int, ...], amplitude: float) -> np.ndarray:
+        freq = rng.uniform(0.2, max_frequency_hz, size=(3, *shape))
+        phase = rng.uniform(0, 2 * np.pi, size=(3, *shape))
+        amp = amplitude * rng.uniform(0.3, 1.0, size=(3, *shape)) / 3.0
+        arg = 2 * np.pi * freq[None] * t.reshape(-1, *([1] * (len(shape) + 1))) + phase[None]
+        return (amp[None] * np.sin(arg)).sum(axis=1)
+
+    from scipy.spatial.transform import Rotation
+
+    wobble = Rotation.from_rotvec(sinusoids((3,), 0.3))
+    upright = Rotation.from_matrix(Y_UP_TO_Z_UP)
+    root_orient = (wobble * upright).as_rotvec()
+    root_pos = sinusoids((3,), root_amplitude_m) + np.array([0.0, 0.0, 0.95])
+    pose_body = sinusoids((69,), joint_amplitude_rad)
+    return {
+        "fps": np.array(float(fps)),
+        "root_pos": root_pos,
+        "root_orient": root_orient,
+        "pose_body": pose_body,
+        "rest_offsets": nominal_rest_offsets(),
+        "body_mass": np.array(75.0),
+        "gender": np.array("male"),
+        "seq_name": np.array(f"synthetic_seed{seed}"),
+    }
+
+
+def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
+    """Write ``arrays`` as an uncompressed ``.npz`` (no pickled objects) and return the path."""
+    path = Path(path)
+    np.savez(path, **arrays)
+    return path
