@@ -1,0 +1,111 @@
+"""Default contact candidate points: named, fixed offsets in segment frames.
+
+Frames: every offset is in SMPL's rest frame (y up, z forward, x = subject's left), relative to
+the joint of the segment it is fixed to (segment ``j`` moves with joint ``j``). The defaults
+were placed on a nominal SMPL body and follow the sequence's own skeleton: points along a bone
+are fractions of that bone's rest offset, points off it (sole depth, palm thickness, buttock
+depth) are nominal distances scaled by the body's leg length relative to the nominal 0.79 m.
+
+Human–scene points (18): per foot heel (medial, lateral), ball (medial, lateral) and toe tip on
+the sole; per side a buttock point (pelvis), the back of the mid-thigh, the palm; the lower and
+upper back. Hand–object points (12): per hand the palm centre, its thumb and little-finger
+sides, the thumb tip, the finger pads and the fingertips.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from forcelabel.skeleton import JOINT_NAMES
+
+NOMINAL_LEG_LENGTH_M = 0.79
+"""Thigh + shank rest length (m) of the nominal SMPL body the defaults were placed on."""
+
+
+@dataclass(frozen=True)
+class ContactPoints:
+    """A set of named candidate points fixed to body segments.
+
+    Attributes
+    ----------
+    names : tuple[str, ...], length C.
+    joint : (C,) int64, segment (= SMPL joint) index 0..23 each point is fixed to.
+    offset_m : (C, 3) m, rest frame, relative to that joint.
+    """
+
+    names: tuple[str, ...]
+    joint: np.ndarray
+    offset_m: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @classmethod
+    def from_arrays(cls, joint: np.ndarray, offset_m: np.ndarray, prefix: str) -> ContactPoints:
+        """Points given as arrays (e.g. by ``seq.npz``), named ``{prefix}{i}_{segment}``."""
+        joint = np.asarray(joint, dtype=np.int64)
+        names = tuple(f"{prefix}{i}_{JOINT_NAMES[j]}" for i, j in enumerate(joint))
+        return cls(names, joint, np.asarray(offset_m, dtype=np.float64).reshape(-1, 3))
+
+
+def _leg_scale(rest_offsets_m: np.ndarray) -> float:
+    leg = np.linalg.norm(rest_offsets_m[4]) + np.linalg.norm(rest_offsets_m[7])
+    return float(leg / NOMINAL_LEG_LENGTH_M)
+
+
+def default_scene_points(rest_offsets_m: np.ndarray) -> ContactPoints:
+    """The 18 default human–scene candidate points for a skeleton ``rest_offsets_m`` (24, 3)."""
+    off = np.asarray(rest_offsets_m, dtype=np.float64)
+    s = _leg_scale(off)
+    names, joints, offsets = [], [], []
+
+    def add(name: str, joint: int, offset: np.ndarray) -> None:
+        names.append(name)
+        joints.append(joint)
+        offsets.append(np.asarray(offset, dtype=np.float64))
+
+    for side, sx, (hip, ankle, toe, wrist, hand) in (
+        ("left", 1.0, (1, 7, 10, 20, 22)),
+        ("right", -1.0, (2, 8, 11, 21, 23)),
+    ):
+        # Sole: 8.5 cm below the ankle joint, 2.7 cm below the toe-base (SMPL "foot") joint.
+        ball = off[toe] + s * np.array([0.0, -0.027, 0.0])
+        add(f"{side}_heel_medial", ankle, s * np.array([-0.022 * sx, -0.085, -0.055]))
+        add(f"{side}_heel_lateral", ankle, s * np.array([0.022 * sx, -0.085, -0.055]))
+        add(f"{side}_ball_medial", ankle, ball + s * np.array([-0.035 * sx, 0.0, 0.0]))
+        add(f"{side}_ball_lateral", ankle, ball + s * np.array([0.035 * sx, 0.0, 0.0]))
+        add(f"{side}_toe", toe, s * np.array([0.0, -0.022, 0.05]))
+        add(f"{side}_buttock", 0, s * np.array([0.07 * sx, -0.12, -0.07]))
+        add(f"{side}_thigh_back", hip, 0.5 * off[hip + 3] + s * np.array([0.0, 0.0, -0.07]))
+        add(f"{side}_palm", wrist, 0.5 * off[hand] + s * np.array([0.0, -0.025, 0.0]))
+    add("lower_back", 3, s * np.array([0.0, 0.05, -0.11]))
+    add("upper_back", 9, s * np.array([0.0, 0.08, -0.10]))
+    return ContactPoints(tuple(names), np.array(joints, dtype=np.int64), np.array(offsets))
+
+
+def default_hand_points(rest_offsets_m: np.ndarray) -> ContactPoints:
+    """The 12 default hand–object candidate points for a skeleton ``rest_offsets_m`` (24, 3).
+
+    In the rest (T-)pose the palms face down (−y) and the thumbs point forward (+z).
+    """
+    off = np.asarray(rest_offsets_m, dtype=np.float64)
+    s = _leg_scale(off)
+    names, joints, offsets = [], [], []
+    for side, wrist, hand in (("left", 20, 22), ("right", 21, 23)):
+        palm = 0.5 * off[hand]
+        finger_dir = off[hand] / max(np.linalg.norm(off[hand]), 1e-9)
+        entries = (
+            ("palm", wrist, palm + s * np.array([0.0, -0.025, 0.0])),
+            ("palm_thumb_side", wrist, palm + s * np.array([0.0, -0.015, 0.035])),
+            ("palm_little_side", wrist, palm + s * np.array([0.0, -0.015, -0.035])),
+            ("thumb_tip", wrist, 0.6 * off[hand] + s * np.array([0.0, -0.02, 0.07])),
+            ("finger_pads", hand, s * (0.04 * finger_dir + np.array([0.0, -0.015, 0.0]))),
+            ("fingertips", hand, s * (0.08 * finger_dir + np.array([0.0, -0.01, 0.0]))),
+        )
+        for name, joint, offset in entries:
+            names.append(f"{side}_{name}")
+            joints.append(joint)
+            offsets.append(offset)
+    return ContactPoints(tuple(names), np.array(joints, dtype=np.int64), np.array(offsets))
