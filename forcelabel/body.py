@@ -123,7 +123,10 @@ def segment_inertia_for(
     """
     if seq.segment_mass_kg is not None:
         segments = SegmentInertia(
-            seq.segment_mass_kg, seq.segment_com_m, seq.segment_inertia_kgm2, "segment_arrays",
+            seq.segment_mass_kg,
+            seq.segment_com_m,
+            seq.segment_inertia_kgm2,
+            "segment_arrays",
             {"file": seq.source},
         )
         return segments, seq.rest_offsets_m

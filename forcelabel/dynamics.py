@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from forcelabel.body import Body, pin_joint_id
 from forcelabel.kinematics import Trajectory
@@ -142,7 +141,9 @@ def body_dynamics(body: Body, traj: Trajectory) -> BodyDynamics:
 
 def point_positions(dyn: BodyDynamics, joint: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
     """World positions ``p_WC`` (T, C, 3) m of points fixed at ``offset_m`` (C, 3) in joints."""
-    return dyn.joint_pos_W[:, joint] + np.einsum("tcij,cj->tci", dyn.joint_rot_W[:, joint], offset_m)
+    return dyn.joint_pos_W[:, joint] + np.einsum(
+        "tcij,cj->tci", dyn.joint_rot_W[:, joint], offset_m
+    )
 
 
 def point_jacobians(
@@ -185,6 +186,8 @@ def point_jacobians(
         else:
             J_out[:, idx, :, jv - 6 : jv - 6 + nv] = block
     return p, J_out
+
+
 def generalized_force(J_WC: np.ndarray, f_W: np.ndarray) -> np.ndarray:
     """Label-layout generalized force (T, 75) of world forces ``f_W`` (T, C, 3) N at points."""
     return np.einsum("tcik,tci->tk", J_WC, f_W)

@@ -24,7 +24,8 @@ a polynomial. The result is then expressed in Pinocchio's free-flyer convention,
 Default for 30 fps mocap: N = 11 frames (0.37 s), d = 4. Gain of the centred filter on a
 sinusoid (value / acceleration), computed from its weights (pinned by a test):
 
-    1 Hz 1.00/1.00 · 2 Hz 1.00/0.97 · 3 Hz 0.97/0.89 · 4 Hz 0.88/0.71 · 6 Hz 0.34/0.22 · 8 Hz+ < 0.3/0.1
+    1 Hz 1.00/1.00 · 2 Hz 1.00/0.97 · 3 Hz 0.97/0.89 · 4 Hz 0.88/0.71 · 6 Hz 0.34/0.22
+    · 8 Hz and above < 0.3/0.1
 
 so whole-body manipulation motion (mostly below 3 Hz) keeps its accelerations while the
 frame-to-frame jitter of mocap is removed; white position noise of σ reaches the
@@ -48,6 +49,7 @@ degree ≤ d pass exactly, so smooth motion keeps its accelerations.
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
@@ -73,9 +75,7 @@ class FilterConfig:
         if self.window_frames % 2 != 1 or self.window_frames < 3:
             raise ValueError(f"window_frames must be odd and >= 3, got {self.window_frames}")
         if not 2 <= self.poly_order < self.window_frames:
-            raise ValueError(
-                f"poly_order must be in [2, window_frames), got {self.poly_order}"
-            )
+            raise ValueError(f"poly_order must be in [2, window_frames), got {self.poly_order}")
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ class Trajectory:
 
 
 def quat_xyzw(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternions (..., 4) in Pinocchio's (x, y, z, w) order from rotation vectors (..., 3)."""
+    """Unit quaternions (..., 4), Pinocchio's (x, y, z, w) order, from rotation vectors (..., 3)."""
     flat = np.asarray(rotvec, dtype=float).reshape(-1, 3)
     return Rotation.from_rotvec(flat).as_quat().reshape(*np.shape(rotvec)[:-1], 4)
 
@@ -226,7 +226,9 @@ def body_trajectory(seq, model: pin.Model, cfg: FilterConfig = FilterConfig()) -
 
 def object_trajectory(obj, fps_hz: float, cfg: FilterConfig = FilterConfig()) -> Trajectory:
     """Smoothed SE(3) trajectory (T, 7) of an object's frame, with local twists and their rates."""
-    return smooth_and_differentiate(free_flyer_model("object"), object_configurations(obj), fps_hz, cfg)
+    return smooth_and_differentiate(
+        free_flyer_model("object"), object_configurations(obj), fps_hz, cfg
+    )
 
 
 def world_motion(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:

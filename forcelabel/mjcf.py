@@ -56,8 +56,8 @@ def export_mjcf(
         pad = "  " * depth
         pos = np.zeros(3) if j == 0 else body.rest_offsets_m[j]
         lines.append(f'{pad}<body name="{JOINT_NAMES[j]}" pos="{_vec(pos)}">')
-        I = seg.inertia_kgm2[j]
-        full = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+        inertia = seg.inertia_kgm2[j]
+        full = [inertia[i, k] for i, k in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
         lines.append(
             f'{pad}  <inertial pos="{_vec(seg.com_m[j])}" mass="{float(seg.mass_kg[j]):.17g}" '
             f'fullinertia="{_vec(full)}"/>'
@@ -75,7 +75,8 @@ def export_mjcf(
             for point_name, pj, offset in zip(pts.names, pts.joint, pts.offset_m):
                 if pj == j:
                     lines.append(
-                        f'{pad}  <site name="{role}_{point_name}" pos="{_vec(offset)}" size="0.01"/>'
+                        f'{pad}  <site name="{role}_{point_name}" '
+                        f'pos="{_vec(offset)}" size="0.01"/>'
                     )
         for child in children(j):
             emit(child, depth + 1)
@@ -135,4 +136,3 @@ def label_from_mujoco_force(mj_model, qfrc: np.ndarray, R_WB: np.ndarray) -> np.
     out[69:72] = R_WB @ qfrc[dofadr[0] + 3 : dofadr[0] + 6]
     out[72:75] = qfrc[dofadr[0] : dofadr[0] + 3]
     return out
-

@@ -1,0 +1,42 @@
+"""Shared test fixtures: valid sequences and bodies built from the synthetic generator."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcelabel.segments import SegmentInertia
+from forcelabel.sequence import Sequence, validate_sequence
+from pipelines.synthetic import random_smooth_motion
+
+
+def make_sequence(num_frames: int = 60, seed: int = 0, **overrides) -> Sequence:
+    """A valid :class:`Sequence` of smooth random motion; ``overrides`` replace/add keys
+    (``None`` removes one)."""
+    arrays = random_smooth_motion(num_frames, seed=seed)
+    arrays.update(overrides)
+    arrays = {k: v for k, v in arrays.items() if v is not None}
+    return validate_sequence(arrays, f"synthetic_seed{seed}")
+
+
+def random_segments(seed: int = 0) -> SegmentInertia:
+    """Random but physical segment inertias with full (non-diagonal) inertia tensors."""
+    rng = np.random.default_rng(seed)
+    mass = rng.uniform(0.5, 10.0, 24)
+    com = rng.normal(0.0, 0.05, (24, 3))
+    inertia = np.zeros((24, 3, 3))
+    for j in range(24):
+        principal = rng.uniform(0.01, 0.05, 3)
+        principal[2] = rng.uniform(abs(principal[0] - principal[1]), principal[0] + principal[1])
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        inertia[j] = mass[j] * 0.1 * Q @ np.diag(principal) @ Q.T
+    return SegmentInertia(mass, com, inertia, "segment_arrays")
+
+
+def segment_arrays(seed: int = 0) -> dict[str, np.ndarray]:
+    """``segment_*`` keys for ``seq.npz`` from :func:`random_segments`."""
+    seg = random_segments(seed)
+    return {
+        "segment_mass": seg.mass_kg,
+        "segment_com": seg.com_m,
+        "segment_inertia": seg.inertia_kgm2,
+    }

@@ -1,0 +1,201 @@
+"""Manifold differentiation against analytic trajectories, with and without noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from forcelabel.errors import KinematicsError
+from forcelabel.kinematics import (
+    FilterConfig,
+    body_configurations,
+    fit_weights,
+    free_flyer_model,
+    object_trajectory,
+    smooth_and_differentiate,
+    world_motion,
+)
+from forcelabel.sequence import ObjectTrack
+from tests.helpers import make_sequence
+
+FPS = 30.0
+EDGE = 5  # frames at each end where the window is off-centre (half the 11-frame window)
+
+
+def analytic_rotation(t: np.ndarray):
+    """R(t) = Rz(φ) Rx(ψ) with its exact body angular velocity and acceleration (rad/s, rad/s²).
+
+    ω_B = (ψ̇, φ̇ sinψ, φ̇ cosψ); differentiate once more for ω̇_B.
+    """
+    phi, dphi, ddphi = (
+        0.8 * np.sin(1.3 * t) + 0.5 * t,
+        1.04 * np.cos(1.3 * t) + 0.5,
+        -1.352 * np.sin(1.3 * t),
+    )
+    psi, dpsi, ddpsi = 0.6 * np.sin(2.1 * t), 1.26 * np.cos(2.1 * t), -2.646 * np.sin(2.1 * t)
+    R = Rotation.from_euler("ZX", np.c_[phi, psi])
+    w = np.c_[dpsi, dphi * np.sin(psi), dphi * np.cos(psi)]
+    dw = np.c_[
+        ddpsi,
+        ddphi * np.sin(psi) + dphi * dpsi * np.cos(psi),
+        ddphi * np.cos(psi) - dphi * dpsi * np.sin(psi),
+    ]
+    return R, w, dw
+
+
+def test_filter_config_rejects_bad_values():
+    with pytest.raises(ValueError):
+        FilterConfig(window_frames=8)
+    with pytest.raises(ValueError):
+        FilterConfig(window_frames=5, poly_order=1)
+
+
+@pytest.mark.parametrize(
+    "freq_hz, value_gain, acc_gain",
+    [(1, 1.00, 1.00), (2, 1.00, 0.97), (3, 0.97, 0.89), (4, 0.88, 0.71), (6, 0.34, 0.22)],
+)
+def test_default_filter_frequency_response(freq_hz, value_gain, acc_gain):
+    """The gains the kinematics docstring states, from the default filter's own weights."""
+    cfg = FilterConfig()
+    half = cfg.window_frames // 2
+    w = fit_weights(cfg.window_frames, cfg.poly_order, half, 1 / FPS)
+    times = (np.arange(cfg.window_frames) - half) / FPS
+    omega = 2 * np.pi * freq_hz
+    assert np.sum(w[0] * np.cos(omega * times)) == pytest.approx(value_gain, abs=0.006)
+    assert np.sum(w[2] * np.cos(omega * times)) / -(omega**2) == pytest.approx(acc_gain, abs=0.006)
+    for f in (8, 10, 12, 15):  # the stop band
+        o = 2 * np.pi * f
+        assert abs(np.sum(w[0] * np.cos(o * times))) < 0.3
+        assert abs(np.sum(w[2] * np.cos(o * times)) / o**2) < 0.1
+
+
+def test_cubic_translation_is_differentiated_exactly():
+    # A cubic polynomial lies in the fit's span (degree 3): exact up to rounding.
+    model = free_flyer_model()
+    t = np.arange(40) / FPS
+    q = np.zeros((40, 7))
+    q[:, 0:3] = np.c_[1 + t**3, 2 * t**2 - t, -0.5 * t**3 + t]
+    q[:, 6] = 1.0
+    traj = smooth_and_differentiate(model, q, FPS)
+    m = world_motion(traj.q, traj.v, traj.a)
+    np.testing.assert_allclose(m["v_W"], np.c_[3 * t**2, 4 * t - 1, -1.5 * t**2 + 1], atol=1e-9)
+    np.testing.assert_allclose(m["a_W"], np.c_[6 * t, 4 + 0 * t, -3 * t], atol=1e-8)
+
+
+@pytest.mark.parametrize("where", ["root", "joint"])
+def test_analytic_rotation_recovered(where):
+    """Noise-free, |ω| ≤ 1.6 rad/s, |ω̇| ≤ 2.7 rad/s²: the default fit's truncation error,
+    measured 1.1e-4 rad/s (ω) and 2.4e-4 rad/s² (ω̇) with the window centred, 4.7e-4 and
+    0.024 at the off-centre ends; the bounds allow 3× (ends 2.5×)."""
+    num_frames = 120
+    t = np.arange(num_frames) / FPS
+    R, w, dw = analytic_rotation(t)
+    seq = make_sequence(num_frames)
+    if where == "root":
+        seq = make_sequence(num_frames, root_orient=R.as_rotvec())
+        cols = slice(3, 6)
+    else:  # left elbow, joint 18: pose_body columns 3*(18-1)
+        pose = seq.pose_body.copy()
+        pose[:, 51:54] = R.as_rotvec()
+        seq = make_sequence(num_frames, pose_body=pose)
+        cols = slice(6 + 51, 6 + 54)
+    model = free_flyer_model() if where == "root" else _body_model()
+    q = body_configurations(seq)
+    if where == "root":
+        q = q[:, :7]
+    traj = smooth_and_differentiate(model, q, FPS)
+    inner = slice(EDGE, -EDGE)
+    assert np.abs(traj.v[inner, cols] - w[inner]).max() < 3.3e-4
+    assert np.abs(traj.a[inner, cols] - dw[inner]).max() < 7.5e-4
+    assert np.abs(traj.v[:, cols] - w).max() < 1.2e-3
+    assert np.abs(traj.a[:, cols] - dw).max() < 0.06
+
+
+def test_noisy_rotation_recovered_within_noise_bounds():
+    """0.5° rms white rotation noise (σ = 5.04 mrad per axis) at 30 fps.
+
+    A linear fit passes white noise with the rms of its weights: ‖w₁‖ = 7.37 s⁻¹ for ω and
+    ‖w₂‖ = 230 s⁻² for ω̇, so the expected rms errors are 0.037 rad/s and 1.16 rad/s² (the
+    truncation error above is 1000× smaller). Require within 25 % of that: a larger error would
+    mean bias or a wrong noise model, not chance (600 frames × 3 axes)."""
+    rng = np.random.default_rng(1)
+    num_frames = 600
+    t = np.arange(num_frames) / FPS
+    R, w, dw = analytic_rotation(t)
+    noise = Rotation.from_rotvec(rng.normal(0.0, np.deg2rad(0.5) / np.sqrt(3), (num_frames, 3)))
+    q = np.zeros((num_frames, 7))
+    q[:, 3:7] = (R * noise).as_quat()
+    traj = smooth_and_differentiate(free_flyer_model(), q, FPS)
+    inner = slice(EDGE, -EDGE)
+    sigma = np.deg2rad(0.5) / np.sqrt(3)
+    weights = fit_weights(11, 4, 5, 1 / FPS)
+    rms_w = np.sqrt(np.mean((traj.v[inner, 3:6] - w[inner]) ** 2))
+    rms_dw = np.sqrt(np.mean((traj.a[inner, 3:6] - dw[inner]) ** 2))
+    assert rms_w < 1.25 * sigma * np.linalg.norm(weights[1])
+    assert rms_dw < 1.25 * sigma * np.linalg.norm(weights[2])
+    # Smoothing: the fitted rotation is closer to the truth than the noisy input.
+    fitted = Rotation.from_quat(traj.q[inner, 3:7])
+    err_fit = np.linalg.norm((R[inner].inv() * fitted).as_rotvec(), axis=1)
+    err_raw = np.linalg.norm(noise[inner].as_rotvec(), axis=1)
+    assert np.sqrt(np.mean(err_fit**2)) < 0.7 * np.sqrt(np.mean(err_raw**2))
+
+
+def test_quaternion_sign_does_not_matter():
+    t = np.arange(50) / FPS
+    R, _, _ = analytic_rotation(t)
+    q = np.zeros((50, 7))
+    q[:, 3:7] = R.as_quat()
+    flipped = q.copy()
+    flipped[::3, 3:7] *= -1.0
+    a = smooth_and_differentiate(free_flyer_model(), q, FPS)
+    b = smooth_and_differentiate(free_flyer_model(), flipped, FPS)
+    np.testing.assert_allclose(a.v, b.v, atol=1e-12)
+    np.testing.assert_allclose(a.a, b.a, atol=1e-10)
+
+
+def test_too_few_frames_is_a_clear_error():
+    q = np.zeros((2, 7))
+    q[:, 6] = 1.0
+    with pytest.raises(KinematicsError, match="too few"):
+        smooth_and_differentiate(free_flyer_model(), q, FPS)
+    q = np.zeros((5, 7))
+    q[:, 6] = 1.0
+    assert smooth_and_differentiate(free_flyer_model(), q, FPS).v.shape == (5, 6)
+
+
+def test_object_se3_trajectory():
+    """An object spinning and translating: world velocities of its origin and ω in world."""
+    num_frames = 90
+    t = np.arange(num_frames) / FPS
+    R, w_B, _ = analytic_rotation(t)
+    trans = np.c_[0.3 * t**2, np.sin(t), 0.1 * t]
+    obj = ObjectTrack(
+        verts_m=np.zeros((4, 3)),
+        faces=np.array([[0, 1, 2]]),
+        rot=R.as_matrix(),
+        trans_m=trans,
+        scale=np.ones(num_frames),
+        mass_kg=1.0,
+        com_m=None,
+        inertia_kgm2=None,
+    )
+    traj = object_trajectory(obj, FPS)
+    m = world_motion(traj.q, traj.v, traj.a)
+    inner = slice(EDGE, -EDGE)
+    np.testing.assert_allclose(
+        m["v_W"][inner], np.c_[0.6 * t, np.cos(t), 0.1 + 0 * t][inner], atol=2e-4
+    )
+    np.testing.assert_allclose(
+        m["a_W"][inner], np.c_[0.6 + 0 * t, -np.sin(t), 0 * t][inner], atol=2e-3
+    )
+    np.testing.assert_allclose(m["w_W"][inner], R[inner].apply(w_B[inner]), atol=3e-4)
+
+
+def _body_model() -> pin.Model:
+    from forcelabel.body import build_model
+    from tests.helpers import random_segments
+
+    seq = make_sequence(2)
+    return build_model(seq.rest_offsets_m, random_segments())
