@@ -21,9 +21,15 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 
+OUT ?= out
+
+# Until the solver (#4) and the dataset pipeline (#5) land, `make label` runs what exists on a
+# synthetic sample: validation, body, kinematics and inverse dynamics, and the MJCF export.
 label: $(STAMP)
-	@echo "make label: dataset labelling arrives with the pipeline issue (#5); today see README 'What works today'."
-	@exit 2
+	$(PY) -m pipelines.synthetic $(OUT)/sample/synthetic_seq.npz --frames 300
+	$(VENV)/bin/forcelabel check $(OUT)/sample/synthetic_seq.npz
+	$(VENV)/bin/forcelabel mjcf $(OUT)/sample/synthetic_seq.npz -o $(OUT)/sample/synthetic_body.xml
+	@echo "output: $(OUT)/sample/  (force labels themselves arrive with the solver, issue #4)"
 
 clean-venv:
 	rm -rf $(VENV)

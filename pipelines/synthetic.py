@@ -109,3 +109,22 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
     path = Path(path)
     np.savez(path, **arrays)
     return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pipelines.synthetic OUT.npz [--frames N] [--seed S]``: write a sample."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description="write a synthetic seq.npz")
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_npz(args.out, random_smooth_motion(args.frames, seed=args.seed))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
