@@ -126,3 +126,35 @@ def test_describe_is_json_ready():
         warnings.simplefilter("error")
         text = json.dumps(build_body(make_sequence(5)).describe())
     assert "de_leva" in text
+
+
+def test_body_model_file_is_the_second_choice(tmp_path):
+    """With a model file (and no segment arrays) the body takes the mesh inertias and the
+    regressed skeleton; segment arrays still win over the file."""
+    from tests.synthetic_body_model import box_inertia, boxes_model, write_model_npz
+
+    truth = boxes_model(24, seed=1)
+    path = write_model_npz(tmp_path / "SMPL_TEST.npz", truth["arrays"])
+    seq = make_sequence(5, betas=np.zeros(10), body_mass=None)
+    body = build_body(seq, body_model_file=path)  # same nominal skeleton: no mismatch warning
+    assert body.segments.source == "body_model_file"
+    joints = truth["joints"]
+    for j in range(1, 24):
+        np.testing.assert_allclose(
+            body.rest_offsets_m[j], joints[j] - joints[PARENTS[j]], atol=1e-9
+        )
+    mass = 985.0 * np.prod(truth["dims"], axis=1)
+    np.testing.assert_allclose(body.segments.mass_kg, mass, rtol=1e-9)
+    np.testing.assert_allclose(
+        body.model.inertias[5].inertia,
+        box_inertia(mass[4], truth["dims"][4]),
+        rtol=1e-9,
+        atol=1e-15,
+    )
+    shrunk = make_sequence(5, betas=np.zeros(10), rest_offsets=0.9 * seq.rest_offsets_m)
+    with pytest.warns(UserWarning, match="rest_offsets"):
+        build_body(shrunk, body_model_file=path)
+    exact = build_body(
+        make_sequence(5, betas=np.zeros(10), **segment_arrays(2)), body_model_file=path
+    )
+    assert exact.segments.source == "segment_arrays"
