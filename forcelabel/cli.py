@@ -56,19 +56,18 @@ def cmd_check(args) -> int:
     joint_torque = np.abs(dyn.tau_id[:, :69]).max()
     obj = seq.obj
     print(f"{seq.source}: '{seq.seq_name}' is a valid seq.npz")
-    print(
-        f"  frames        {seq.num_frames} at {seq.fps_hz:g} fps ({seq.num_frames / seq.fps_hz:.2f} s)"
-    )
+    duration = seq.num_frames / seq.fps_hz
+    print(f"  frames        {seq.num_frames} at {seq.fps_hz:g} fps ({duration:.2f} s)")
     print(
         f"  body          {body.total_mass_kg:.1f} kg, inertia from {body.segments.source}, "
         f"gender table {seq.gender}"
     )
     print(
-        f"  candidates    {len(body.scene_points)} human-scene, {len(body.hand_points)} hand-object points"
+        f"  candidates    {len(body.scene_points)} human-scene, "
+        f"{len(body.hand_points)} hand-object points"
     )
-    print(
-        f"  object        {'none' if obj is None else f'{obj.mass_kg:.2f} kg, {len(obj.faces)} faces'}"
-    )
+    obj_text = "none" if obj is None else f"{obj.mass_kg:.2f} kg, {len(obj.faces)} faces"
+    print(f"  object        {obj_text}")
     print(f"  filter        {cfg.poly_order}-degree fit over {cfg.window_frames} frames")
     print("  external wrench the motion needs (no contact model yet: all of it is 'root'):")
     print(
@@ -90,9 +89,8 @@ def cmd_mjcf(args) -> int:
     seq, body = _load(args)
     out = args.output or args.seq.with_suffix(".xml")
     export_mjcf(body, out, name=seq.seq_name)
-    print(
-        f"wrote {out} ({body.total_mass_kg:.1f} kg, {len(body.scene_points) + len(body.hand_points)} sites)"
-    )
+    sites = len(body.scene_points) + len(body.hand_points)
+    print(f"wrote {out} ({body.total_mass_kg:.1f} kg, {sites} sites)")
     return 0
 
 
