@@ -99,7 +99,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcelabel.errors import BodyModelError
-from forcelabel.segments import SegmentInertia
+from forcelabel.segments import SegmentInertia, positive_mass_kg
 from forcelabel.skeleton import NUM_JOINTS, PARENTS
 
 __all__ = [
@@ -424,14 +424,7 @@ def de_leva_segments(
     (75.0, 10.62)
     """
     p = rest_joint_positions(rest_offsets_m)
-    try:
-        mass_total = float(body_mass_kg)
-    except (TypeError, ValueError):
-        mass_total = float("nan")
-    if not (np.isfinite(mass_total) and mass_total > 0):
-        raise BodyModelError(
-            f"body_mass: expected a positive finite mass in kg, got {body_mass_kg!r}"
-        )
+    mass_total = positive_mass_kg(body_mass_kg)
     table = _table(gender)
 
     fractions = {inst: table[_table_class(inst)].mass_pct for inst in _CLASS_ENDPOINTS}

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from forcelabel.errors import BodyModelError
-from forcelabel.segments import SegmentInertia
+from forcelabel.segments import SegmentInertia, positive_mass_kg
 from forcelabel.skeleton import NUM_JOINTS, PARENTS
 
 __all__ = [
@@ -488,14 +488,7 @@ def segments_from_body_model(
     if not (np.isfinite(density) and density > 0):
         raise BodyModelError(f"density_kg_m3: expected a positive density, got {density_kg_m3}")
     if body_mass_kg is not None:
-        try:
-            target = float(body_mass_kg)
-        except (TypeError, ValueError):
-            target = float("nan")
-        if not (np.isfinite(target) and target > 0):
-            raise BodyModelError(
-                f"body_mass: expected a positive finite mass in kg, got {body_mass_kg!r}"
-            )
+        target = positive_mass_kg(body_mass_kg)
 
     # ---- shape and joints ----
     v_shaped = model_file.v_template + model_file.shapedirs[:, :, : beta.size] @ beta

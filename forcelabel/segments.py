@@ -36,3 +36,16 @@ class SegmentInertia:
     def total_mass_kg(self) -> float:
         """Sum of the segment masses, kg."""
         return float(np.sum(self.mass_kg))
+
+
+def positive_mass_kg(value, what: str = "body_mass") -> float:
+    """``value`` as a float mass in kg; :class:`BodyModelError` unless finite and > 0."""
+    from forcelabel.errors import BodyModelError
+
+    try:
+        mass = float(value)
+    except (TypeError, ValueError):
+        mass = float("nan")
+    if not (np.isfinite(mass) and mass > 0):
+        raise BodyModelError(f"{what}: expected a positive finite mass in kg, got {value!r}")
+    return mass
