@@ -1,0 +1,209 @@
+"""The continuous contact force law, written once as a CasADi function (paper §3.2).
+
+For a candidate point ``p`` on the body and its nearest surface point ``x`` (normal ``n``, out
+of the solid), with ``p̃ = p − x``, signed distance ``d = p̃ᵀn``, ``p̃∥ = p̃ − d n`` and the
+relative velocity ``ṗ̃ = ṗ − ẋ`` (``ẋ`` the surface's material-point velocity), the force **on
+the human**, world axes, N, is
+
+    λ = h(−α (d − d0)) · h(β (d + d1)) · (f⊥ + f_s + f_k)
+    f⊥  = k n,                k = −κ (d − d0) − δ ṗ̃ᵀn
+    f_s = h(−γ (‖ṗ̃‖ − v0)) · ρ · |‖p̃∥‖ − d0| · d∥,       d∥ = s∥ / ‖s∥‖
+    f_k = −μ ‖f⊥‖ · ṗ̃∥ / ‖ṗ̃∥‖
+
+with ``h`` the logistic sigmoid and ``s`` the friction-direction source: the contact point's
+acceleration ``p̈`` for the static scene, ``−(a − g)`` of the object for a moving object (the
+paper's two cases; :func:`scene_friction_source`, :func:`object_friction_source`). Every norm
+that divides is regularised, ``‖v‖ → sqrt(‖v‖² + ε²)``, so zero velocity, zero acceleration or a
+point exactly on the surface give finite values.
+
+One deliberate difference from the paper's text: it writes ``‖p̃‖`` in the first gate and
+``‖p̃⊥‖`` in the spring. For a point outside the surface (d ≥ 0) and its exact nearest point,
+``p̃ = d n``, so both equal ``d`` and nothing changes. Inside (d < 0) the unsigned forms would
+close the contact at a penetration of ``d0`` and make the spring pull the point further in; the
+signed ``d`` makes the normal force grow with penetration until the deep-penetration gate
+``h(β (d + d1))`` shuts it, which is what the paper's prose describes.
+
+The PhysPT law (``model = "physpt"``, for the paper's ablation "Ours w PT"): a ground plane
+with a fixed upward normal ``e_z`` and two independent damped springs — normal
+``(−κ (z − d0) − δ ż) e_z`` and tangential ``−ρ p̃∥ − μ ṗ∥`` (anchored at the nearest plane
+point, so on a plane only its damper acts) — under the same two gates, with no friction law.
+
+Coefficients per point per frame: ``(κ, δ, ρ, μ)`` — N/m, N·s/m, N/m, and μ dimensionless
+(InterPhys) or N·s/m (PhysPT). Hyper-parameters live in :class:`ContactLawConfig`, which is
+written into every output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+CONTACT_MODELS = ("interphys", "physpt")
+
+INPUT_NAMES = ("coeff", "p_rel_m", "normal", "v_rel_mps", "friction_source")
+"""Inputs of the law, one column per point: (4,), (3,), (3,), (3,), (3,)."""
+OUTPUT_NAMES = ("force_N", "normal_force_N")
+"""Outputs: the force on the human (3,) world N, and its signed normal component (1,) N."""
+
+
+@dataclass(frozen=True)
+class ContactLawConfig:
+    """Hyper-parameters of the contact force law (the paper leaves them open).
+
+    Attributes
+    ----------
+    model : ``"interphys"`` (the paper's law) or ``"physpt"`` (the ablation's).
+    d0_m : contact buffer: the spring's rest offset above the surface and the distance gate's
+        centre, m.
+    d1_m : penetration depth at which the deep-penetration gate is half closed, m.
+    alpha_per_m : sharpness of the distance gate, 1/m; 500 → the gate goes from 0.99 to 0.01
+        over 2 cm around ``d0``.
+    beta_per_m : sharpness of the deep-penetration gate, 1/m.
+    gamma_s_per_m : sharpness of the static-friction fade in sliding speed, s/m; 100 → fades
+        from 0.99 to 0.01 over 9 cm/s around ``v0``.
+    v0_mps : sliding speed at which static friction is half faded, m/s.
+    eps : regulariser of every norm that divides (units of the vector: m, m/s or m/s²).
+    """
+
+    model: str = "interphys"
+    d0_m: float = 0.01
+    d1_m: float = 0.03
+    alpha_per_m: float = 500.0
+    beta_per_m: float = 500.0
+    gamma_s_per_m: float = 100.0
+    v0_mps: float = 0.05
+    eps: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if self.model not in CONTACT_MODELS:
+            raise ValueError(f"contact model must be one of {CONTACT_MODELS}, got {self.model!r}")
+        for name in ("alpha_per_m", "beta_per_m", "gamma_s_per_m", "eps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"contact law: {name} must be > 0, got {getattr(self, name)}")
+        for name in ("d0_m", "d1_m", "v0_mps"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready values (written into every output)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> ContactLawConfig:
+        """Build from a mapping (e.g. a TOML table); unknown keys are an error."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"contact law: unknown setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+
+def _sigmoid(x):
+    return 1.0 / (1.0 + ca.exp(-x))
+
+
+def _norm(v, eps: float):
+    return ca.sqrt(ca.sumsqr(v) + eps**2)
+
+
+def _interphys(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
+    kappa, delta, rho, mu = coeff[0], coeff[1], coeff[2], coeff[3]
+    d = ca.dot(p_rel, n)
+    p_par = p_rel - d * n
+    v_n = ca.dot(v_rel, n)
+    v_par = v_rel - v_n * n
+    s_par = s - ca.dot(s, n) * n
+    gate = _sigmoid(-cfg.alpha_per_m * (d - cfg.d0_m)) * _sigmoid(cfg.beta_per_m * (d + cfg.d1_m))
+    k = -kappa * (d - cfg.d0_m) - delta * v_n
+    f_normal = k * n
+    stick = _sigmoid(-cfg.gamma_s_per_m * (_norm(v_rel, cfg.eps) - cfg.v0_mps))
+    f_static = (
+        stick * rho * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * s_par / _norm(s_par, cfg.eps)
+    )
+    f_kinetic = -mu * _norm(k, cfg.eps) * v_par / _norm(v_par, cfg.eps)
+    return gate * (f_normal + f_static + f_kinetic), gate * k
+
+
+def _physpt(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
+    del n, s  # fixed upward normal; no friction law
+    kappa, delta, rho, mu = coeff[0], coeff[1], coeff[2], coeff[3]
+    e_z = ca.DM([0.0, 0.0, 1.0])
+    z = p_rel[2]
+    gate = _sigmoid(-cfg.alpha_per_m * (z - cfg.d0_m)) * _sigmoid(cfg.beta_per_m * (z + cfg.d1_m))
+    k = -kappa * (z - cfg.d0_m) - delta * v_rel[2]
+    p_par = ca.vertcat(p_rel[0], p_rel[1], 0.0)
+    v_par = ca.vertcat(v_rel[0], v_rel[1], 0.0)
+    return gate * (k * e_z - rho * p_par - mu * v_par), gate * k
+
+
+@lru_cache(maxsize=16)
+def contact_force_function(cfg: ContactLawConfig = ContactLawConfig()) -> ca.Function:
+    """The law as a named CasADi ``Function`` of one point (see :data:`INPUT_NAMES`).
+
+    Use it symbolically inside a solver, or numerically with ``.map(N)`` on arrays with one
+    point per column (:func:`evaluate` does that).
+    """
+    coeff = ca.SX.sym("coeff", 4)
+    p_rel = ca.SX.sym("p_rel_m", 3)
+    n = ca.SX.sym("normal", 3)
+    v_rel = ca.SX.sym("v_rel_mps", 3)
+    s = ca.SX.sym("friction_source", 3)
+    law = _interphys if cfg.model == "interphys" else _physpt
+    force, normal_force = law(cfg, coeff, p_rel, n, v_rel, s)
+    return ca.Function(
+        "contact_force",
+        [coeff, p_rel, n, v_rel, s],
+        [force, normal_force],
+        list(INPUT_NAMES),
+        list(OUTPUT_NAMES),
+    )
+
+
+def evaluate(
+    cfg: ContactLawConfig,
+    coeff: np.ndarray,
+    p_rel_m: np.ndarray,
+    normal: np.ndarray,
+    v_rel_mps: np.ndarray,
+    friction_source: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Numeric forces for points of any leading shape ``S`` (e.g. (T, C)).
+
+    Parameters
+    ----------
+    coeff : (*S, 4) ``(κ, δ, ρ, μ)``.
+    p_rel_m : (*S, 3) m, ``p − x``, world.
+    normal : (*S, 3) outward unit normal at ``x``, world.
+    v_rel_mps : (*S, 3) m/s, ``ṗ − ẋ``, world.
+    friction_source : (*S, 3) the static-friction direction source ``s`` (see module doc).
+
+    Returns
+    -------
+    force_N : (*S, 3) N, force on the human, world.
+    normal_force_N : (*S,) N, its signed normal component (gate · k).
+    """
+    shape = np.shape(coeff)[:-1]
+    count = int(np.prod(shape)) if shape else 1
+    columns = [
+        np.asarray(a, dtype=float).reshape(count, -1).T
+        for a in (coeff, p_rel_m, normal, v_rel_mps, friction_source)
+    ]
+    force, normal_force = contact_force_function(cfg).map(count)(*columns)
+    return np.asarray(force).T.reshape(*shape, 3), np.asarray(normal_force).reshape(shape)
+
+
+def scene_friction_source(point_acc_W: np.ndarray) -> np.ndarray:
+    """Static-friction source for the static scene: the contact point's acceleration p̈ (W)."""
+    return np.asarray(point_acc_W, dtype=float)
+
+
+def object_friction_source(object_acc_W: np.ndarray, gravity_W: np.ndarray) -> np.ndarray:
+    """Static-friction source for a moving object: ``−(a − g)`` of the object (W, m/s²).
+
+    ``object_acc_W`` (..., 3) is the object's COM acceleration, ``gravity_W`` (3,).
+    """
+    return -(np.asarray(object_acc_W, dtype=float) - np.asarray(gravity_W, dtype=float))

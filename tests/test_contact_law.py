@@ -1,0 +1,236 @@
+"""The contact force law: each physical property a test, plus CasADi-level checks."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from forcelabel.contact_law import (
+    ContactLawConfig,
+    contact_force_function,
+    evaluate,
+    object_friction_source,
+)
+
+CFG = ContactLawConfig()
+UP = np.array([0.0, 0.0, 1.0])
+COEFF = np.array([2.0e4, 300.0, 500.0, 0.6])  # κ N/m, δ N·s/m, ρ N/m, μ
+
+
+def force(
+    d=0.0, v=(0.0, 0.0, 0.0), s=(0.0, 0.0, 0.0), coeff=COEFF, n=UP, tangential=(0.0, 0.0), cfg=CFG
+):
+    n = np.asarray(n, float) / np.linalg.norm(n)
+    t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(n, t1)
+    p_rel = d * n + tangential[0] * t1 + tangential[1] * t2
+    return evaluate(
+        cfg, np.asarray(coeff, float), p_rel, n, np.asarray(v, float), np.asarray(s, float)
+    )
+
+
+def reference_interphys(cfg, coeff, p_rel, n, v_rel, s):
+    """An independent numpy transcription of the module docstring's equations (one point)."""
+    h = lambda x: 1.0 / (1.0 + np.exp(-x))  # noqa: E731
+    nrm = lambda x: np.sqrt(np.dot(x, x) + cfg.eps**2)  # noqa: E731
+    kappa, delta, rho, mu = coeff
+    d = p_rel @ n
+    k = -kappa * (d - cfg.d0_m) - delta * (v_rel @ n)
+    v_par = v_rel - (v_rel @ n) * n
+    s_par = s - (s @ n) * n
+    p_par = p_rel - d * n
+    gate = h(-cfg.alpha_per_m * (d - cfg.d0_m)) * h(cfg.beta_per_m * (d + cfg.d1_m))
+    f_s = (
+        h(-cfg.gamma_s_per_m * (nrm(v_rel) - cfg.v0_mps))
+        * rho
+        * abs(nrm(p_par) - cfg.d0_m)
+        * s_par
+        / nrm(s_par)
+    )
+    f_k = -mu * nrm(np.array([k])) * v_par / nrm(v_par)
+    return gate * (k * n + f_s + f_k)
+
+
+def test_matches_an_independent_transcription():
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        args = (
+            COEFF * rng.uniform(0.5, 2, 4),
+            rng.normal(0, 0.01, 3),
+            n,
+            rng.normal(0, 0.3, 3),
+            rng.normal(0, 3, 3),
+        )
+        ours, _ = evaluate(CFG, *args)
+        np.testing.assert_allclose(ours, reference_interphys(CFG, *args), rtol=1e-12, atol=1e-9)
+
+
+def test_zero_far_away_and_under_deep_penetration():
+    """10 cm away or 10 cm deep, the gates leave < 1e-6 of the contact-scale force κ d0."""
+    scale = COEFF[0] * CFG.d0_m
+    for d in (0.1, -0.1, 1.0):
+        f, _ = force(d, v=(0.3, 0.0, -0.2), s=(1.0, 2.0, 0.0))
+        assert np.linalg.norm(f) < 1e-6 * scale
+
+
+def test_normal_force_grows_with_penetration():
+    depths = np.linspace(CFG.d0_m, -CFG.d1_m / 2, 40)  # from the buffer edge to half the gate
+    normal = np.array([force(d)[1] for d in depths])
+    assert np.all(np.diff(normal) > 0)
+    assert normal[-1] > 0.5 * COEFF[0] * (CFG.d0_m + CFG.d1_m / 2)
+
+
+def test_damping_opposes_approach():
+    rest = force(0.0)[1]
+    approaching = force(0.0, v=(0.0, 0.0, -0.1))[1]
+    separating = force(0.0, v=(0.0, 0.0, 0.1))[1]
+    assert approaching - rest == pytest.approx(rest - separating, rel=1e-9)
+    assert approaching - rest == pytest.approx(
+        COEFF[1] * 0.1 * force(0.0)[1] / (COEFF[0] * CFG.d0_m), rel=1e-9
+    )
+
+
+@pytest.mark.parametrize("normal", [UP, (0.3, -0.5, 0.8), (1.0, 0.0, 0.0)])
+def test_kinetic_friction_opposes_sliding_with_mu_times_normal_force(normal):
+    """Sliding at 1 m/s ≫ v0: static friction is gone (factor e^-95); kinetic friction is
+    −μ |f⊥| along the sliding direction, up to the ε regularisation (1e-4 relative)."""
+    n = np.asarray(normal) / np.linalg.norm(normal)
+    slide = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+    slide /= np.linalg.norm(slide)
+    f, f_n = force(0.0, v=slide * 1.0, s=slide * 5.0, n=n)
+    tangential = f - (f @ n) * n
+    assert np.linalg.norm(tangential) == pytest.approx(COEFF[3] * abs(f_n), rel=1e-4)
+    assert tangential @ slide / np.linalg.norm(tangential) == pytest.approx(-1.0, abs=1e-9)
+
+
+def test_static_friction_follows_tangential_source_and_fades_above_sliding_speed():
+    s = np.array([3.0, -4.0, 7.0])  # its normal part (7) must be dropped
+    gate = force(0.0)[1] / (COEFF[0] * CFG.d0_m)
+    f_still, _ = force(0.0, s=s, coeff=[COEFF[0], COEFF[1], COEFF[2], 0.0])
+    tangential = f_still[:2]
+    stick = 1.0 / (1.0 + np.exp(-CFG.gamma_s_per_m * (CFG.v0_mps - CFG.eps)))  # ‖0‖_ε = ε
+    expected = gate * stick * COEFF[2] * abs(CFG.eps - CFG.d0_m)  # ‖p̃∥‖_ε = ε on the normal
+    assert np.linalg.norm(tangential) == pytest.approx(expected, rel=1e-3)
+    np.testing.assert_allclose(tangential / np.linalg.norm(tangential), [0.6, -0.8], atol=1e-6)
+    f_slide, _ = force(0.0, v=(0.0, 0.0, 0.2), s=s, coeff=[COEFF[0], COEFF[1], COEFF[2], 0.0])
+    assert np.linalg.norm(f_slide[:2]) < 0.01 * np.linalg.norm(tangential)
+
+
+def test_object_friction_source_is_minus_acceleration_without_gravity():
+    g = np.array([0.0, 0.0, -9.81])
+    np.testing.assert_allclose(
+        object_friction_source(np.array([1.0, 0.0, -9.81]), g), [-1.0, 0.0, 0.0]
+    )
+
+
+@pytest.mark.parametrize("coeff", [COEFF, np.zeros(4)])
+def test_no_nan_or_inf_at_singular_inputs(coeff):
+    zeros = np.zeros(3)
+    for d in (0.0, CFG.d0_m):
+        f, f_n = evaluate(CFG, coeff, d * UP, UP, zeros, zeros)
+        assert np.all(np.isfinite(f)) and np.isfinite(f_n)
+    jac = _jacobian_function()
+    assert np.all(np.isfinite(np.asarray(jac(np.concatenate([coeff, zeros, UP, zeros, zeros])))))
+
+
+SIZES = np.cumsum([0, 4, 3, 3, 3, 3])
+
+
+def _split(x):
+    return [x[SIZES[k] : SIZES[k + 1]] for k in range(5)]
+
+
+def _jacobian_function():
+    """d force / d (all 16 inputs stacked), from CasADi's own differentiation."""
+    x = ca.SX.sym("x", int(SIZES[-1]))
+    f = contact_force_function(CFG)(*_split(x))[0]
+    return ca.Function("dforce", [x], [ca.jacobian(f, x)])
+
+
+def test_casadi_gradient_matches_finite_differences():
+    """Central differences with step 1e-7 (relative): error ~1e-7, asserted at 1e-5."""
+    fn = contact_force_function(CFG)
+    jac_fn = _jacobian_function()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        args = [
+            COEFF * rng.uniform(0.5, 2, 4),
+            n * rng.uniform(-0.01, 0.015) + rng.normal(0, 0.003, 3),
+            n,
+            rng.normal(0, 0.1, 3),
+            rng.normal(0, 2, 3),
+        ]
+        flat = np.concatenate(args)
+        analytic = np.asarray(jac_fn(flat))
+        numeric = np.zeros_like(analytic)
+        for i in range(flat.size):
+            step = 1e-7 * max(1.0, abs(flat[i]))
+            up, down = flat.copy(), flat.copy()
+            up[i] += step
+            down[i] -= step
+            diff = np.asarray(fn(*_split(up))[0]) - np.asarray(fn(*_split(down))[0])
+            numeric[:, i] = diff.ravel() / (2 * step)
+        scale = np.abs(analytic).max()
+        np.testing.assert_allclose(analytic, numeric, atol=1e-5 * scale)
+
+
+def test_serialisation_round_trip_is_exact():
+    fn = contact_force_function(CFG)
+    again = ca.Function.deserialize(fn.serialize())
+    args = [
+        COEFF,
+        np.array([0.001, 0.002, 0.004]),
+        UP,
+        np.array([0.1, -0.2, 0.05]),
+        np.array([1.0, 2.0, 3.0]),
+    ]
+    for a, b in zip(fn(*args), again(*args)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_batched_evaluation_keeps_leading_shape():
+    rng = np.random.default_rng(5)
+    S = (7, 4)
+    n = rng.normal(size=(*S, 3))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    args = (
+        np.broadcast_to(COEFF, (*S, 4)),
+        rng.normal(0, 0.01, (*S, 3)),
+        n,
+        rng.normal(0, 0.1, (*S, 3)),
+        rng.normal(0, 1, (*S, 3)),
+    )
+    f, f_n = evaluate(CFG, *args)
+    assert f.shape == (*S, 3) and f_n.shape == S
+    f_one, _ = evaluate(CFG, *(a[2, 3] for a in args))
+    np.testing.assert_allclose(f[2, 3], f_one, rtol=1e-14)
+
+
+def test_physpt_law_uses_a_fixed_upward_normal_and_independent_springs():
+    cfg = ContactLawConfig(model="physpt")
+    tilted = np.array([0.6, 0.0, 0.8])
+    f_tilted, _ = force(0.0, n=tilted, cfg=cfg)
+    f_up, f_n = force(0.0, cfg=cfg)
+    np.testing.assert_allclose(f_tilted, f_up, atol=1e-12)  # the surface normal is ignored
+    np.testing.assert_allclose(f_up[:2], 0.0, atol=1e-12)
+    f_slide, _ = force(0.0, v=(0.5, 0.0, 0.0), cfg=cfg)
+    gate = f_n / (COEFF[0] * CFG.d0_m)
+    assert f_slide[0] == pytest.approx(-COEFF[3] * 0.5 * gate, rel=1e-12)  # damper, not μ|f⊥|
+    assert f_slide[2] == pytest.approx(f_up[2], rel=1e-12)  # no coupling to the normal force
+
+
+def test_config_round_trip_and_unknown_keys():
+    cfg = ContactLawConfig(d0_m=0.02)
+    assert ContactLawConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="unknown"):
+        ContactLawConfig.from_dict({"d0": 0.01})
+    with pytest.raises(ValueError):
+        ContactLawConfig(alpha_per_m=-1.0)
+    with pytest.raises(ValueError):
+        ContactLawConfig(model="brubaker")
