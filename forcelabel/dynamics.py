@@ -72,6 +72,8 @@ class BodyDynamics:
     jacobian_W : (T, 6, 75) Pinocchio's stacked joint Jacobian (``data.J``): column i is the
         spatial velocity (linear at the world origin, then angular; world axes) of velocity
         entry i, Pinocchio ordering. Input of :func:`point_jacobians`.
+    djacobian_W : (T, 6, 75) its time derivative (``data.dJ``), 1/s.
+    v, a : (T, 75) the trajectory's Pinocchio velocities and accelerations.
     """
 
     tau_id: np.ndarray
@@ -81,6 +83,9 @@ class BodyDynamics:
     joint_pos_W: np.ndarray
     joint_rot_W: np.ndarray
     jacobian_W: np.ndarray
+    djacobian_W: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
 
 
 def rotation_columns(model: pin.Model) -> np.ndarray:
@@ -128,15 +133,28 @@ def body_dynamics(body: Body, traj: Trajectory) -> BodyDynamics:
     com = np.zeros((num_frames, 3))
     acom = np.zeros((num_frames, 3))
     jac = np.zeros((num_frames, 6, NV))
+    djac = np.zeros((num_frames, 6, NV))
     for t in range(num_frames):
         q, v, a = traj.q[t], traj.v[t], traj.a[t]
         tau_pin[t] = pin.rnea(model, data, q, v, a)
         com[t] = pin.centerOfMass(model, data, q, v, a, False)
         acom[t] = data.acom[0]
-        jac[t] = pin.computeJointJacobians(model, data, q)
+        djac[t] = pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        jac[t] = data.J
     joint_rot, joint_pos = joint_poses_from_jacobian(model, jac)
     R_WB = joint_rot[:, 0]
-    return BodyDynamics(to_label_layout(tau_pin, R_WB), com, acom, R_WB, joint_pos, joint_rot, jac)
+    return BodyDynamics(
+        to_label_layout(tau_pin, R_WB),
+        com,
+        acom,
+        R_WB,
+        joint_pos,
+        joint_rot,
+        jac,
+        djac,
+        traj.v,
+        traj.a,
+    )
 
 
 def point_positions(dyn: BodyDynamics, joint: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
@@ -186,6 +204,37 @@ def point_jacobians(
         else:
             J_out[:, idx, :, jv - 6 : jv - 6 + nv] = block
     return p, J_out
+
+
+def point_motion(
+    body: Body, dyn: BodyDynamics, joint: np.ndarray, offset_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World position (m), velocity (m/s) and classical acceleration (m/s²) of body points.
+
+    Each joint's WORLD spatial velocity ``(v_O, ω)`` is the sum over the joints that move it of
+    ``J_k v_k``, and its spatial acceleration ``(v̇_O, ω̇)`` of ``J_k a_k + J̇_k v_k``; then
+    ``ṗ = v_O + ω × p`` and ``p̈ = v̇_O + ω̇ × p + ω × ṗ``. Shapes (T, C, 3).
+    """
+    joint = np.asarray(joint, dtype=np.int64)
+    model = body.model
+    contrib_v = np.zeros((dyn.v.shape[0], NUM_JOINTS, 6))
+    contrib_a = np.zeros_like(contrib_v)
+    for k in range(NUM_JOINTS):
+        jm = model.joints[pin_joint_id(k)]
+        cols = slice(jm.idx_v, jm.idx_v + jm.nv)
+        J, dJ = dyn.jacobian_W[:, :, cols], dyn.djacobian_W[:, :, cols]
+        contrib_v[:, k] = np.einsum("tij,tj->ti", J, dyn.v[:, cols])
+        contrib_a[:, k] = np.einsum("tij,tj->ti", J, dyn.a[:, cols]) + np.einsum(
+            "tij,tj->ti", dJ, dyn.v[:, cols]
+        )
+    support = support_mask(model)[joint].astype(float)  # (C, 24)
+    V = np.einsum("ck,tkx->tcx", support, contrib_v)
+    A = np.einsum("ck,tkx->tcx", support, contrib_a)
+    p = point_positions(dyn, joint, offset_m)
+    w = V[..., 3:6]
+    p_dot = V[..., 0:3] + np.cross(w, p)
+    p_ddot = A[..., 0:3] + np.cross(A[..., 3:6], p) + np.cross(w, p_dot)
+    return p, p_dot, p_ddot
 
 
 def generalized_force(J_WC: np.ndarray, f_W: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ from forcelabel.dynamics import (
     body_dynamics,
     generalized_force,
     point_jacobians,
+    point_motion,
     to_label_layout,
 )
 from forcelabel.kinematics import Trajectory, body_trajectory, quat_xyzw
@@ -235,3 +236,38 @@ def test_ballistic_spin_about_a_principal_axis_has_no_root_wrench():
     assert np.abs(dyn.tau_id[:, ROOT_FORCE]).max() < 5e-4 * mg
     assert np.abs(dyn.tau_id[:, ROOT_TORQUE]).max() < 2e-5 * mg * 1.0  # × 1 m
     assert np.abs(dyn.tau_id[:, :69]).max() > 1e-3 * mg  # joints do carry load
+
+
+def test_point_motion_matches_pinocchio_frame_classical_acceleration(moving):
+    """Our block composition equals Pinocchio's frame algorithms (a model copy with a frame
+    at each point, fresh data): velocity and classical acceleration, LOCAL_WORLD_ALIGNED."""
+    body, traj, dyn = moving
+    pts = body.scene_points
+    p, p_dot, p_ddot = point_motion(body, dyn, pts.joint, pts.offset_m)
+    model = pin.Model(body.model)
+    frame_ids = [
+        model.addFrame(
+            pin.Frame(f"c{c}", int(j) + 1, pin.SE3(np.eye(3), o), pin.FrameType.OP_FRAME)
+        )
+        for c, (j, o) in enumerate(zip(pts.joint, pts.offset_m))
+    ]
+    data_ref = model.createData()
+    for t in (3, 44, 80):
+        pin.forwardKinematics(model, data_ref, traj.q[t], traj.v[t], traj.a[t])
+        pin.updateFramePlacements(model, data_ref)
+        for c, fid in enumerate(frame_ids):
+            frame = pin.LOCAL_WORLD_ALIGNED
+            np.testing.assert_allclose(p[t, c], data_ref.oMf[fid].translation, atol=1e-12)
+            v_ref = pin.getFrameVelocity(model, data_ref, fid, frame).linear
+            a_ref = pin.getFrameClassicalAcceleration(model, data_ref, fid, frame).linear
+            np.testing.assert_allclose(p_dot[t, c], v_ref, atol=1e-10)
+            np.testing.assert_allclose(p_ddot[t, c], a_ref, atol=1e-9)
+
+
+def test_point_velocity_is_jacobian_times_label_velocity(moving):
+    body, traj, dyn = moving
+    pts = body.hand_points
+    p, J = point_jacobians(body, dyn, pts.joint, pts.offset_m)
+    _, p_dot, _ = point_motion(body, dyn, pts.joint, pts.offset_m)
+    u = to_label_layout(traj.v, dyn.R_WB)
+    np.testing.assert_allclose(np.einsum("tcik,tk->tci", J, u), p_dot, atol=1e-10)
