@@ -1,0 +1,97 @@
+"""Per-frame inputs of the contact force law for every candidate point.
+
+Joins the body's candidate points (:mod:`forcelabel.dynamics`) with a surface
+(:mod:`forcelabel.geometry`): for each frame t and point c, the law's inputs ``p̃ = p − x``,
+the outward normal, ``ṗ̃ = ṗ − ẋ`` and the static-friction source ``s`` — ``p̈ − ẍ`` (the
+point's acceleration relative to the surface's material point; ``p̈`` for the static scene,
+the paper's case) against the scene, ``−(a − g)`` of the object's COM against a moving
+object — plus the point Jacobians that map the resulting forces to generalized forces.
+Shapes (T, C, ...); world frame; SI units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from forcelabel.body import Body
+from forcelabel.contact_law import ContactLawConfig, evaluate, object_friction_source
+from forcelabel.contact_points import ContactPoints
+from forcelabel.dynamics import BodyDynamics, point_jacobians, point_motion
+
+
+@dataclass(frozen=True)
+class ContactInputs:
+    """The law's inputs for C candidate points over T frames.
+
+    Attributes
+    ----------
+    names : tuple[str, ...], length C.
+    points_W : (T, C, 3) m, candidate point positions.
+    nearest_W : (T, C, 3) m, nearest surface points ``x``.
+    p_rel_m : (T, C, 3) m, ``p − x``.
+    normal : (T, C, 3) outward unit normals at ``x``.
+    signed_distance_m : (T, C) m, positive outside.
+    v_rel_mps : (T, C, 3) m/s, ``ṗ − ẋ``.
+    friction_source : (T, C, 3) m/s², the static-friction direction source ``s``.
+    jacobian : (T, C, 3, 75) label-layout point Jacobians (``Jᵀ f`` = generalized force).
+    """
+
+    names: tuple[str, ...]
+    points_W: np.ndarray
+    nearest_W: np.ndarray
+    p_rel_m: np.ndarray
+    normal: np.ndarray
+    signed_distance_m: np.ndarray
+    v_rel_mps: np.ndarray
+    friction_source: np.ndarray
+    jacobian: np.ndarray
+
+    def forces(self, cfg: ContactLawConfig, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forces on the human (T, C, 3) N and signed normal components (T, C) N for
+        coefficients ``coeff`` (T, C, 4) ``(κ, δ, ρ, μ)``."""
+        return evaluate(cfg, coeff, self.p_rel_m, self.normal, self.v_rel_mps, self.friction_source)
+
+
+def _inputs(body, dyn, points: ContactPoints, surface, source_fn) -> ContactInputs:
+    p, p_dot, p_ddot = point_motion(body, dyn, points.joint, points.offset_m)
+    _, jac = point_jacobians(body, dyn, points.joint, points.offset_m)
+    hit = surface.query(p)
+    return ContactInputs(
+        names=points.names,
+        points_W=p,
+        nearest_W=hit.x_W,
+        p_rel_m=p - hit.x_W,
+        normal=hit.n_W,
+        signed_distance_m=hit.signed_distance_m,
+        v_rel_mps=p_dot - hit.v_W,
+        friction_source=source_fn(p_ddot, hit),
+        jacobian=jac,
+    )
+
+
+def scene_contact_inputs(body: Body, dyn: BodyDynamics, scene) -> ContactInputs:
+    """Inputs for the human–scene points against a static ``Scene`` (or any static surface)."""
+    return _inputs(body, dyn, body.scene_points, scene, lambda p_ddot, hit: p_ddot - hit.a_W)
+
+
+def hand_contact_inputs(
+    body: Body,
+    dyn: BodyDynamics,
+    moving_mesh,
+    object_com_acc_W: np.ndarray,
+    gravity_W: np.ndarray,
+) -> ContactInputs:
+    """Inputs for the hand–object points against a ``MovingRigidMesh``.
+
+    ``object_com_acc_W`` (T, 3) m/s² is the object's COM acceleration, ``gravity_W`` (3,).
+    """
+    source = object_friction_source(object_com_acc_W, gravity_W)[:, None, :]
+    return _inputs(
+        body,
+        dyn,
+        body.hand_points,
+        moving_mesh,
+        lambda p_ddot, hit: np.broadcast_to(source, p_ddot.shape).copy(),
+    )
