@@ -1,0 +1,128 @@
+"""Every setting of a labelling run in one typed object, loadable from TOML.
+
+A TOML file has one table per section, each optional; unknown sections or keys are errors (a
+typo must not silently fall back to a default)::
+
+    [filter]
+    window_frames = 11
+    poly_order = 4
+
+    [contact_law]
+    model = "interphys"
+    d0_m = 0.01
+
+    [solver]          # weights, bounds, windows and IPOPT options (see SolverConfig)
+    window_frames = 60
+    [solver.ipopt]
+    max_iter = 200
+
+The whole configuration is written into every output (``to_dict``), and its hash identifies
+the labels it produced.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from forcelabel.contact_law import ContactLawConfig
+from forcelabel.kinematics import FilterConfig
+
+
+def _from_dict(cls, values: dict, section: str):
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"config [{section}]: unknown key(s) {unknown}; known: {sorted(known)}")
+    return cls(**values)
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """Weights, bounds, windows and IPOPT options of the force solve.
+
+    Attributes
+    ----------
+    window_frames : frames per solve window (one built solver serves every window).
+    window_overlap : frames shared by consecutive windows (the later window's values win
+        past the overlap's middle).
+    w_root_force : weight of the root residual force, per N².
+    w_root_torque : weight of the root residual torque, per (N·m)².
+    w_object : weight of the object's Newton–Euler residual (force and torque), per N².
+    w_joint_torque : weight of the joint torques' size, per (N·m)².
+    w_smooth : weight of the coefficients' frame-to-frame change (scaled units).
+    w_prior : weight of the coefficients' distance from their priors (scaled units).
+    kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
+    mu_max : upper bound of μ.
+    ipopt : IPOPT options passed through unchanged.
+    """
+
+    window_frames: int = 60
+    window_overlap: int = 10
+    w_root_force: float = 1.0
+    w_root_torque: float = 1.0
+    w_object: float = 1.0
+    w_joint_torque: float = 1e-4
+    w_smooth: float = 1e-2
+    w_prior: float = 1e-4
+    kappa_prior: float = 2.0e4
+    delta_prior: float = 2.0e2
+    rho_prior: float = 1.0e3
+    mu_prior: float = 0.5
+    mu_max: float = 2.0
+    ipopt: dict = field(
+        default_factory=lambda: {"max_iter": 200, "tol": 1e-6, "print_level": 0, "sb": "yes"}
+    )
+
+
+@dataclass(frozen=True)
+class Config:
+    """The configuration of a run: filter, contact law and solver."""
+
+    filter: FilterConfig = field(default_factory=FilterConfig)
+    contact_law: ContactLawConfig = field(default_factory=ContactLawConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)
+
+    _SECTIONS = {"filter": FilterConfig, "contact_law": ContactLawConfig, "solver": SolverConfig}
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready values of every section."""
+        return {name: dataclasses.asdict(getattr(self, name)) for name in self._SECTIONS}
+
+    def digest(self) -> str:
+        """A stable hash (sha256 of the sorted JSON) of the whole configuration."""
+        text = json.dumps(self.to_dict(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    @classmethod
+    def from_dict(cls, values: dict) -> Config:
+        unknown = sorted(set(values) - set(cls._SECTIONS))
+        if unknown:
+            raise ValueError(
+                f"config: unknown section(s) {unknown}; known: {sorted(cls._SECTIONS)}"
+            )
+        sections = {
+            name: _from_dict(kind, values.get(name, {}), name)
+            for name, kind in cls._SECTIONS.items()
+        }
+        return cls(**sections)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Config:
+        """Load a TOML file (sections as in the module docstring)."""
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib
+        with open(path, "rb") as fh:
+            try:
+                values = tomllib.load(fh)
+            except tomllib.TOMLDecodeError as exc:
+                raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+        try:
+            return cls.from_dict(values)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: {exc}") from exc

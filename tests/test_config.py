@@ -1,0 +1,38 @@
+"""The run configuration: TOML loading, unknown keys refused, stable digest."""
+
+from __future__ import annotations
+
+import pytest
+
+from forcelabel.config import Config
+
+
+def test_toml_round_trip_and_defaults(tmp_path):
+    path = tmp_path / "cfg.toml"
+    path.write_text(
+        '[filter]\nwindow_frames = 9\n[contact_law]\nmodel = "physpt"\n'
+        "[solver]\nw_root_force = 10.0\n[solver.ipopt]\nmax_iter = 50\n"
+    )
+    cfg = Config.from_toml(path)
+    assert cfg.filter.window_frames == 9 and cfg.filter.poly_order == 4
+    assert cfg.contact_law.model == "physpt"
+    assert cfg.solver.w_root_force == 10.0 and cfg.solver.ipopt == {"max_iter": 50}
+    assert Config.from_dict(cfg.to_dict()) == cfg
+    assert cfg.digest() == Config.from_dict(cfg.to_dict()).digest() != Config().digest()
+
+
+@pytest.mark.parametrize(
+    "text, word",
+    [
+        ("[filtre]\nwindow_frames = 9\n", "unknown section"),
+        ("[solver]\nw_root = 1.0\n", "unknown key"),
+        ("[filter]\nwindow_frames = 8\n", "odd"),
+        ("[contact_law\n", "not valid TOML"),
+    ],
+)
+def test_bad_config_is_a_clear_error(tmp_path, text, word):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=word) as err:
+        Config.from_toml(path)
+    assert "bad.toml" in str(err.value)
