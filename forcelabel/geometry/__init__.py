@@ -5,6 +5,10 @@ Sign convention, everywhere: signed distance is **positive outside** (separated)
 inside (penetrating); the normal points out of the solid.
 """
 
+from forcelabel.geometry.ground import GroundPlane
+from forcelabel.geometry.mesh import TriangleMesh
+from forcelabel.geometry.moving import MovingRigidMesh
+from forcelabel.geometry.scene import Scene
 from forcelabel.geometry.surface import SurfaceQuery
 
-__all__ = ["SurfaceQuery"]
+__all__ = ["GroundPlane", "MovingRigidMesh", "Scene", "SurfaceQuery", "TriangleMesh"]

@@ -1,0 +1,88 @@
+"""The static scene: ground plane, scene mesh and/or voxel grid, queried as one surface.
+
+Frame: world W (z up), metres. Per query point the scene answers with its **nearest** surface
+(smallest ``|signed distance|``; ties go to the surface listed first).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence as SequenceABC
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from forcelabel.geometry.ground import GroundPlane
+from forcelabel.geometry.mesh import TriangleMesh
+from forcelabel.geometry.surface import SurfaceQuery
+
+if TYPE_CHECKING:
+    from forcelabel.sequence import Sequence
+
+
+class Surface(Protocol):
+    """Anything that answers nearest-point queries in world W (GroundPlane, TriangleMesh, …)."""
+
+    def query(self, points_W: np.ndarray) -> SurfaceQuery: ...
+
+
+class Scene:
+    """Several static surfaces in world W answered as one.
+
+    Parameters
+    ----------
+    surfaces : sequence of surfaces with ``query(points_W (*S, 3)) -> SurfaceQuery (*S)``, in
+        world W; order breaks ties. May be empty (a sequence with no ground and no scene): then
+        :meth:`query` raises, and ``len(scene) == 0`` tells the caller to skip scene contact.
+    """
+
+    def __init__(self, surfaces: SequenceABC[Surface]):
+        self.surfaces = tuple(surfaces)
+        for s in self.surfaces:
+            if not callable(getattr(s, "query", None)):
+                raise TypeError(f"{s!r} has no query(points_W) method")
+
+    def __len__(self) -> int:
+        return len(self.surfaces)
+
+    def __repr__(self) -> str:
+        return f"Scene({list(self.surfaces)!r})"
+
+    @classmethod
+    def from_sequence(cls, seq: Sequence) -> Scene:
+        """The scene of a :class:`forcelabel.sequence.Sequence` (its ``StaticScene``).
+
+        In this order: the ground plane at ``ground_z_m`` (none when ``None``), the scene
+        mesh ``verts_m``/``faces`` (shared through :meth:`TriangleMesh.cached`), the voxel grid
+        ``occupancy``/``origin_m``/``voxel_size_m``.
+        """
+        st = seq.scene
+        surfaces: list[Surface] = []
+        if st.ground_z_m is not None:
+            surfaces.append(GroundPlane(st.ground_z_m))
+        if st.verts_m is not None and st.faces is not None:
+            surfaces.append(TriangleMesh.cached(st.verts_m, st.faces))
+        if st.occupancy is not None:
+            from forcelabel.geometry.voxels import VoxelGrid
+
+            surfaces.append(VoxelGrid(st.occupancy, st.origin_m, st.voxel_size_m))
+        return cls(surfaces)
+
+    def query(self, points_W: np.ndarray) -> SurfaceQuery:
+        """The nearest surface's answer for each point.
+
+        Parameters
+        ----------
+        points_W : (*S, 3) m, world.
+
+        Returns
+        -------
+        SurfaceQuery with leading shape ``S``, each point from the surface with the smallest
+        ``|signed_distance_m|`` (first listed on ties).
+        """
+        if not self.surfaces:
+            raise ValueError("the scene has no surface (no ground plane, mesh or voxel grid)")
+        answers = [s.query(points_W) for s in self.surfaces]
+        if len(answers) == 1:
+            return answers[0]
+        gap = np.stack([np.abs(q.signed_distance_m) for q in answers])  # (K, *S)
+        return SurfaceQuery.select(answers, np.argmin(gap, axis=0))

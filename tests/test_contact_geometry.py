@@ -1,0 +1,99 @@
+"""The law's inputs assembled from body points and surfaces, on a standing body."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import nnls
+
+from forcelabel.body import build_body
+from forcelabel.contact_geometry import scene_contact_inputs
+from forcelabel.contact_law import ContactLawConfig
+from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE, body_dynamics, point_positions
+from forcelabel.geometry.ground import GroundPlane
+from forcelabel.kinematics import body_trajectory
+from pipelines.synthetic import Y_UP_TO_Z_UP
+from tests.helpers import make_sequence
+
+G = 9.81
+
+
+def standing_on_ground(num_frames=15):
+    """The rest pose, upright, lowered until the lowest sole candidate touches z = 0."""
+    from scipy.spatial.transform import Rotation
+
+    orient = np.tile(Rotation.from_matrix(Y_UP_TO_Z_UP).as_rotvec(), (num_frames, 1))
+    seq = make_sequence(
+        num_frames,
+        root_orient=orient,
+        root_pos=np.zeros((num_frames, 3)),
+        pose_body=np.zeros((num_frames, 69)),
+    )
+    body = build_body(seq)
+    dyn = body_dynamics(body, body_trajectory(seq, body.model))
+    lowest = point_positions(dyn, body.scene_points.joint, body.scene_points.offset_m)[
+        0, :, 2
+    ].min()
+    seq = make_sequence(
+        num_frames,
+        root_orient=orient,
+        root_pos=np.tile([0.0, 0.0, -lowest], (num_frames, 1)),
+        pose_body=np.zeros((num_frames, 69)),
+    )
+    dyn = body_dynamics(body, body_trajectory(seq, body.model))
+    return seq, body, dyn
+
+
+def test_standing_inputs_are_still_and_on_the_ground():
+    seq, body, dyn = standing_on_ground()
+    inputs = scene_contact_inputs(body, dyn, GroundPlane(0.0))
+    sole = np.array(["heel" in n or "ball" in n or "toe" in n for n in inputs.names])
+    assert np.abs(inputs.signed_distance_m[:, sole]).max() < 0.01
+    assert inputs.signed_distance_m[:, ~sole].min() > 0.15
+    np.testing.assert_allclose(inputs.normal, np.broadcast_to([0, 0, 1.0], inputs.normal.shape))
+    assert np.abs(inputs.v_rel_mps).max() < 1e-10 and np.abs(inputs.friction_source).max() < 1e-9
+    np.testing.assert_allclose(inputs.p_rel_m[..., 2], inputs.signed_distance_m, atol=1e-15)
+
+
+def test_standing_weight_is_carried_by_sole_springs():
+    """With stiffnesses κ ≥ 0 (δ = ρ = μ = 0) chosen by non-negative least squares, the six
+    root equations hold: the ground forces sum to m g and their moment balances the COM's."""
+    seq, body, dyn = standing_on_ground()
+    cfg = ContactLawConfig()
+    inputs = scene_contact_inputs(body, dyn, GroundPlane(0.0))
+    C = len(inputs.names)
+    t = 0
+    # Force of point c per unit κ: the law is linear in κ when δ = ρ = μ = 0.
+    unit = np.zeros((C, C, 4))
+    unit[np.arange(C), np.arange(C), 0] = 1.0
+    f_unit, _ = unit_forces(inputs, cfg, unit, t)
+    root = slice(69, 75)
+    A = np.einsum("cik,cmi->km", inputs.jacobian[t][:, :, root], f_unit)  # (6, C)
+    kappa, residual = nnls(A, dyn.tau_id[t, root])
+    weight = body.total_mass_kg * G
+    assert residual < 1e-6 * weight
+    coeff = np.zeros((1, C, 4))
+    coeff[0, :, 0] = kappa
+    f, f_n = inputs.forces(cfg, np.broadcast_to(coeff, (seq.num_frames, C, 4)))
+    assert f[t, :, 2].sum() == pytest.approx(weight, rel=1e-6)
+    assert np.all(f_n[t] >= 0)
+    # Same through the label layout: Jᵀλ reproduces the root entries of M q̈ + C + G.
+    gen = np.einsum("cik,ci->k", inputs.jacobian[t], f[t])
+    np.testing.assert_allclose(gen[ROOT_FORCE], dyn.tau_id[t, ROOT_FORCE], atol=1e-6 * weight)
+    np.testing.assert_allclose(gen[ROOT_TORQUE], dyn.tau_id[t, ROOT_TORQUE], atol=1e-6 * weight)
+
+
+def unit_forces(inputs, cfg, unit_coeff, t):
+    """Forces of every point at frame t for each of C unit-coefficient choices: (C, C, 3)."""
+    C = len(inputs.names)
+    rep = lambda a: np.broadcast_to(a[t], (C, *a[t].shape))  # noqa: E731
+    from forcelabel.contact_law import evaluate
+
+    return evaluate(
+        cfg,
+        unit_coeff,
+        rep(inputs.p_rel_m),
+        rep(inputs.normal),
+        rep(inputs.v_rel_mps),
+        rep(inputs.friction_source),
+    )
