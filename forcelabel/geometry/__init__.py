@@ -10,5 +10,6 @@ from forcelabel.geometry.mesh import TriangleMesh
 from forcelabel.geometry.moving import MovingRigidMesh
 from forcelabel.geometry.scene import Scene
 from forcelabel.geometry.surface import SurfaceQuery
+from forcelabel.geometry.voxels import VoxelGrid
 
-__all__ = ["GroundPlane", "MovingRigidMesh", "Scene", "SurfaceQuery", "TriangleMesh"]
+__all__ = ["GroundPlane", "MovingRigidMesh", "Scene", "SurfaceQuery", "TriangleMesh", "VoxelGrid"]
