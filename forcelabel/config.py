@@ -57,7 +57,10 @@ class SolverConfig:
     w_prior : weight of the coefficients' distance from their priors (scaled units).
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
     mu_max : upper bound of μ.
-    ipopt : IPOPT options passed through unchanged.
+    expand : expand the NLP to CasADi SX (slower build, much faster evaluations).
+    ipopt : IPOPT options passed through unchanged. ``mumps_pivot_order = 5`` (METIS):
+        measured 2.5 s against 12–22 s with MUMPS's other orderings on a 30-frame window,
+        whose default ordering fills the KKT factor.
     """
 
     window_frames: int = 60
@@ -73,8 +76,15 @@ class SolverConfig:
     rho_prior: float = 1.0e3
     mu_prior: float = 0.5
     mu_max: float = 2.0
+    expand: bool = True
     ipopt: dict = field(
-        default_factory=lambda: {"max_iter": 200, "tol": 1e-6, "print_level": 0, "sb": "yes"}
+        default_factory=lambda: {
+            "max_iter": 200,
+            "tol": 1e-6,
+            "print_level": 0,
+            "sb": "yes",
+            "mumps_pivot_order": 5,
+        }
     )
 
 

@@ -1,0 +1,300 @@
+"""The per-sequence force solve: contact coefficients that make the recorded motion physical.
+
+Per frame t, unknowns: the coefficients ``(κ, δ, ρ, μ)`` of every candidate point (human–scene
+``A_t``, hand–object ``B_t``) and, lifted as variables so that the dynamics are linear in
+them, the points' forces ``λ_t``, tied to the coefficients by the contact law (one equality
+per point, :mod:`forcelabel.contact_law`). Objective (residuals normalised by body weight
+``W = m g``, or the object's weight, so every weight is dimensionless):
+
+    w_rf ‖r_root,force / W‖² + w_rt ‖r_root,torque / (W·1 m)‖² + w_obj ‖r_obj / W_obj‖²
+    + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − 1‖² + w_smooth ‖x_t − x_{t−1}‖²
+
+with ``x`` the coefficients divided by their priors, and
+
+- ``r_root = (M q̈ + C + G)_root − Σ_c (p_c − p_pelvis) × λ_c, λ_c`` — the six unactuated rows;
+- ``r_obj = (M q̈ + C + G)_obj − Σ_hand (x_c − o) × (−λ_c), −λ_c`` — Newton's third law;
+- ``τ_joint = (M q̈ + C + G)_joints − Σ_c J_c,jointᵀ λ_c`` — the 69 joint rows are eliminated:
+  the joint torques are whatever remains, and only their size is penalised.
+
+Bounds: ``κ, δ ≥ 1e-6 × prior`` (> 0), ``ρ ≥ 0``, ``0 ≤ μ ≤ μ_max``; the normal force of every
+point is kept ≥ −1 N (no adhesion).
+
+Forces are lifted as variables rather than substituting the law into the residuals: measured
+on a 60-frame window of 30 points, 0.68 s and a 13 s build lifted, 0.84 s and a 30 s build
+substituted (same 9 iterations, same solution).
+
+Structure: the sequence is cut into overlapping windows of a fixed number of frames; one IPOPT
+solver is built per window shape (all data are parameters) and cached, so every window and
+every sequence of that shape reuse it; each window starts from the previous one's solution
+where they overlap. Solves are deterministic.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from forcelabel.config import Config, SolverConfig
+from forcelabel.contact_law import contact_force_function
+
+GEOMETRY_WIDTH = 12
+"""Law inputs per point and frame: p_rel (3), normal (3), v_rel (3), friction source (3)."""
+ADHESION_LIMIT_N = 1.0
+"""The most a contact may pull a body point towards the surface, N."""
+
+
+@dataclass(frozen=True)
+class WindowShape:
+    """What fixes a solver's structure: frames, point counts, whether an object exists."""
+
+    num_frames: int
+    num_scene: int
+    num_hand: int
+    has_object: bool
+
+    @property
+    def num_points(self) -> int:
+        return self.num_scene + self.num_hand
+
+
+@dataclass(frozen=True)
+class ProblemData:
+    """Every per-frame number a window needs, for the whole sequence (T frames, C points).
+
+    Attributes
+    ----------
+    geometry : (T, C, 12) law inputs (scene points first, then hand points), world, SI.
+    lever_root_m : (T, C, 3) m, ``p_c − p_pelvis``, world.
+    joint_map : (T, C, 3, 69) joint columns of the label-layout point Jacobians.
+    tau_id : (T, 75) label-layout ``M q̈ + C + G`` of the body.
+    obj_wrench : (T, 6) (torque about o, force) the object's motion needs, world (zeros if none).
+    lever_obj_m : (T, Co, 3) m, ``x_c − o`` for the hand points, world.
+    weight_N : body weight m g. obj_weight_N : object weight (1 if none).
+    """
+
+    geometry: np.ndarray
+    lever_root_m: np.ndarray
+    joint_map: np.ndarray
+    tau_id: np.ndarray
+    obj_wrench: np.ndarray
+    lever_obj_m: np.ndarray
+    weight_N: float
+    obj_weight_N: float
+    num_scene: int
+    num_hand: int
+    has_object: bool
+
+    @property
+    def num_frames(self) -> int:
+        return self.tau_id.shape[0]
+
+    def frame_parameters(self, start: int, stop: int) -> np.ndarray:
+        """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_layout)."""
+        n = stop - start
+        G = self.joint_map[start:stop].reshape(n, -1, 69)  # (n, 3C, 69): τ_joint = b − Gᵀ-sum
+        cols = [
+            self.geometry[start:stop].reshape(n, -1),
+            self.lever_root_m[start:stop].reshape(n, -1),
+            np.einsum("tai,tbi->tab", G, G).reshape(n, -1),  # Q = G Gᵀ, m²
+            np.einsum("tai,ti->ta", G, self.tau_id[start:stop, :69]) / self.weight_N,  # m
+            self.tau_id[start:stop],
+            self.obj_wrench[start:stop],
+            self.lever_obj_m[start:stop].reshape(n, -1),
+        ]
+        return np.concatenate(cols, axis=1).T
+
+
+def _param_sizes(shape: WindowShape) -> list[int]:
+    C, Co = shape.num_points, shape.num_hand
+    return [C * GEOMETRY_WIDTH, C * 3, (3 * C) ** 2, 3 * C, 75, 6, Co * 3]
+
+
+def _priors(cfg: SolverConfig) -> np.ndarray:
+    return np.array([cfg.kappa_prior, cfg.delta_prior, cfg.rho_prior, cfg.mu_prior])
+
+
+def _frame_functions(shape: WindowShape, cfg: Config, weight_N: float, obj_weight_N: float):
+    """SX functions of one frame: cost and constraints, from (variables, parameters)."""
+    C, Cs, Co = shape.num_points, shape.num_scene, shape.num_hand
+    s = cfg.solver
+    prior = ca.DM(_priors(s))
+    law = contact_force_function(cfg.contact_law)
+    x = ca.SX.sym("x", C * 4)  # scaled coefficients
+    ell = ca.SX.sym("ell", C * 3)  # forces / W
+    p = ca.SX.sym("p", sum(_param_sizes(shape)))
+    offsets = np.cumsum([0, *_param_sizes(shape)])
+    geo, lever, joint_Q, joint_q, tau_id, obj_wrench, lever_obj = (
+        p[int(offsets[i]) : int(offsets[i + 1])] for i in range(7)
+    )
+    X = ca.reshape(x, 4, C)  # column c: point c
+    L = ca.reshape(ell, 3, C) * weight_N  # forces, N
+    G = ca.reshape(geo, GEOMETRY_WIDTH, C)
+    lev = ca.reshape(lever, 3, C)
+    coeff = X * ca.repmat(prior, 1, C)
+    force, normal = law.map(C)(coeff, G[0:3, :], G[3:6, :], G[6:9, :], G[9:12, :])
+    g_law = ca.vec(L - force) / weight_N
+    g_normal = ca.vec(normal)  # >= -ADHESION_LIMIT_N
+    torque = ca.sum2(ca.cross(lev, L))
+    total = ca.sum2(L)
+    r_torque = (tau_id[69:72] - torque) / weight_N
+    r_force = (tau_id[72:75] - total) / weight_N
+    # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L) / W point-major.
+    Q = ca.reshape(joint_Q, 3 * C, 3 * C)
+    joint_cost = ca.bilin(Q, ell, ell) - 2.0 * ca.dot(joint_q, ell)
+    cost = (
+        s.w_root_force * ca.sumsqr(r_force)
+        + s.w_root_torque * ca.sumsqr(r_torque)
+        + s.w_joint_torque * joint_cost
+        + s.w_prior * ca.sumsqr(x - 1.0)
+    )
+    if shape.has_object and Co > 0:
+        L_o = -L[:, Cs:]  # forces on the object
+        lev_o = ca.reshape(lever_obj, 3, Co)
+        r_obj_t = (obj_wrench[0:3] - ca.sum2(ca.cross(lev_o, L_o))) / obj_weight_N
+        r_obj_f = (obj_wrench[3:6] - ca.sum2(L_o)) / obj_weight_N
+        cost = cost + s.w_object * (ca.sumsqr(r_obj_f) + ca.sumsqr(r_obj_t))
+    cost_fn = ca.Function("frame_cost", [x, ell, p], [cost])
+    g_fn = ca.Function("frame_constraints", [x, ell, p], [ca.vertcat(g_law, g_normal)])
+    return cost_fn, g_fn
+
+
+@dataclass
+class WindowSolver:
+    """A built IPOPT solver for one window shape, reused for every window of that shape."""
+
+    shape: WindowShape
+    solver: ca.Function
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    build_s: float
+    num_vars_frame: int
+
+
+@lru_cache(maxsize=8)
+def build_window_solver(
+    shape: WindowShape, cfg_json: str, weight_N: float, obj_weight_N: float
+) -> WindowSolver:
+    """Build (once per shape, config and weights) the window NLP and its IPOPT solver."""
+    import json
+
+    cfg = Config.from_dict(json.loads(cfg_json))
+    start = time.perf_counter()
+    W, C = shape.num_frames, shape.num_points
+    cost_fn, g_fn = _frame_functions(shape, cfg, weight_N, obj_weight_N)
+    nx, nl = 4 * C, 3 * C
+    V = ca.MX.sym("V", nx + nl, W)
+    P = ca.MX.sym("P", cost_fn.size1_in(2), W)
+    Xs, Ls = V[:nx, :], V[nx:, :]
+    cost = ca.sum2(cost_fn.map(W)(Xs, Ls, P))
+    if W > 1:
+        cost = cost + cfg.solver.w_smooth * ca.sumsqr(Xs[:, 1:] - Xs[:, :-1])
+    g = ca.vec(g_fn.map(W)(Xs, Ls, P))
+    nlp = {"x": ca.vec(V), "p": ca.vec(P), "f": cost, "g": g}
+    opts = {"ipopt": dict(cfg.solver.ipopt), "print_time": False, "expand": cfg.solver.expand}
+    solver = ca.nlpsol("force_window", "ipopt", nlp, opts)
+    s = cfg.solver
+    lo_x = np.tile([1e-6, 1e-6, 0.0, 0.0], C)
+    hi_x = np.tile([50.0, 50.0, 50.0, s.mu_max / s.mu_prior], C)
+    lo_v = np.concatenate([lo_x, np.full(nl, -np.inf)])
+    hi_v = np.concatenate([hi_x, np.full(nl, np.inf)])
+    lbg_f = np.concatenate([np.zeros(3 * C), np.full(C, -ADHESION_LIMIT_N)])
+    ubg_f = np.concatenate([np.zeros(3 * C), np.full(C, np.inf)])
+    return WindowSolver(
+        shape,
+        solver,
+        np.tile(lo_v, W),
+        np.tile(hi_v, W),
+        np.tile(lbg_f, W),
+        np.tile(ubg_f, W),
+        time.perf_counter() - start,
+        nx + nl,
+    )
+
+
+def window_starts(num_frames: int, window: int, overlap: int) -> list[int]:
+    """Start frames of fixed-length windows covering [0, num_frames), overlapping ≥ ``overlap``."""
+    if num_frames <= window:
+        return [0]
+    step = max(1, window - overlap)
+    starts = list(range(0, num_frames - window + 1, step))
+    if starts[-1] != num_frames - window:
+        starts.append(num_frames - window)
+    return starts
+
+
+@dataclass
+class SolveResult:
+    """The solved coefficients and forces of one sequence, and how the solve went.
+
+    Attributes
+    ----------
+    coeff : (T, C, 4) ``(κ, δ, ρ, μ)`` of every point (scene points first).
+    force_N : (T, C, 3) the law's forces at those coefficients, on the human, world.
+    status : IPOPT ``return_status`` per window. iterations : per window.
+    converged : every window succeeded. wall_s : solve time (s). build_s : solver build (s).
+    """
+
+    coeff: np.ndarray
+    force_N: np.ndarray
+    status: list[str] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    converged: bool = True
+    wall_s: float = 0.0
+    build_s: float = 0.0
+
+
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
+    """Solve every window of a sequence and stitch the result (see the module docstring)."""
+    T, C = data.num_frames, data.num_scene + data.num_hand
+    W = min(cfg.solver.window_frames, T)
+    shape = WindowShape(W, data.num_scene, data.num_hand, data.has_object)
+    import json
+
+    built = build_window_solver(
+        shape,
+        json.dumps(cfg.to_dict(), sort_keys=True),
+        float(data.weight_N),
+        float(data.obj_weight_N),
+    )
+    nvf = built.num_vars_frame
+    start_time = time.perf_counter()
+    prior_frame = np.concatenate([np.ones(4 * C), np.zeros(3 * C)])
+    solution = np.tile(prior_frame, (T, 1))  # (T, nvf)
+    have = np.zeros(T, dtype=bool)
+    result = SolveResult(np.zeros((T, C, 4)), np.zeros((T, C, 3)))
+    starts = window_starts(T, W, cfg.solver.window_overlap)
+    for k, s0 in enumerate(starts):
+        frames = slice(s0, s0 + W)
+        x0 = np.where(have[frames, None], solution[frames], prior_frame[None, :])
+        params = data.frame_parameters(s0, s0 + W)
+        out = built.solver(
+            x0=x0.reshape(-1),  # frame-major = column-major vec of V (nvf, W)
+            p=params.reshape(-1, order="F"),
+            lbx=built.lbx,
+            ubx=built.ubx,
+            lbg=built.lbg,
+            ubg=built.ubg,
+        )
+        stats = built.solver.stats()
+        result.status.append(stats["return_status"])
+        result.iterations.append(int(stats["iter_count"]))
+        x = np.asarray(out["x"]).reshape(W, nvf)
+        # Frames past the middle of the overlap with the previous window belong to this one.
+        first = s0 if k == 0 else s0 + (starts[k - 1] + W - s0) // 2
+        solution[first : s0 + W] = x[first - s0 :]
+        have[s0 : s0 + W] = True
+    result.wall_s = time.perf_counter() - start_time
+    result.build_s = built.build_s
+    result.converged = all(st in SUCCESS for st in result.status)
+    prior = _priors(cfg.solver)
+    result.coeff = solution[:, : 4 * C].reshape(T, C, 4) * prior
+    return result
