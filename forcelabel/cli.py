@@ -1,8 +1,10 @@
 """The ``forcelabel`` command line.
 
-Subcommands today: ``check`` (read and validate a ``seq.npz``, build its body, run kinematics
+Subcommands: ``solve`` (label one sequence: contact coefficients, forces, torques, and a
+quality summary), ``check`` (read and validate a ``seq.npz``, build its body, run kinematics
 and inverse dynamics, print a summary) and ``mjcf`` (export the sequence's body to MuJoCo).
-Exit codes: 0 success, 2 bad input (the message names the file, the key and the problem).
+Exit codes: 0 success; 1 the labels were written but the solve did not converge (they are
+marked so in ``meta``); 2 bad input (the message names the file, the key and the problem).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from forcelabel import __version__
 from forcelabel.errors import ForceLabelError
 
+EXIT_NOT_CONVERGED = 1
 EXIT_BAD_INPUT = 2
 
 
@@ -83,6 +86,56 @@ def cmd_check(args) -> int:
     return 0
 
 
+def cmd_solve(args) -> int:
+    from forcelabel.config import Config
+    from forcelabel.labeling import label_sequence
+    from forcelabel.sequence import read_sequence
+
+    cfg = Config.from_toml(args.config) if args.config else Config()
+    if args.contact_model:
+        law = cfg.contact_law.to_dict() | {"model": args.contact_model}
+        cfg = Config.from_dict(cfg.to_dict() | {"contact_law": law})
+    out = args.output or args.seq.with_name(args.seq.stem + "_labels.npz")
+    if out.suffix != ".npz":
+        raise ValueError(
+            f"{out}: only .npz output exists yet (HDF5 arrives with the dataset schema)"
+        )
+    seq = read_sequence(args.seq)
+    labels = label_sequence(seq, cfg, body_model_file=args.body_model)
+    labels.save(out)
+    q = labels.quality
+    print(
+        f"{seq.source}: {q['frames']} frames in {q['wall_s']:.1f} s "
+        f"({q['frames_per_s']:.0f} frames/s; solver build {labels.meta['solver']['build_s']:.1f} s)"
+    )
+    print(f"  IPOPT        {', '.join(q['ipopt_status'])}")
+    print(
+        f"  root force   median {q['root_force_pct_bw_median']:.2f} %, "
+        f"p95 {q['root_force_pct_bw_p95']:.2f} % of body weight"
+    )
+    print(
+        f"  root torque  median {q['root_torque_Nm_median']:.2f}, "
+        f"p95 {q['root_torque_Nm_p95']:.2f} N·m"
+    )
+    if q["object_force_pct_weight_median"] is not None:
+        obj = q["object_force_pct_weight_median"]
+        print(f"  object       median residual {obj:.2f} % of its weight")
+    print(
+        f"  contact      max normal force {q['max_normal_force_N']:.0f} N, "
+        f"{100 * q['contact_frame_share']:.0f} % of frames with contact"
+    )
+    verdict = "PASS" if q["passed"] else "FAIL"
+    print(f"  quality      {verdict} ({q['pass_rule']})")
+    print(f"wrote {out}")
+    if not q["converged"]:
+        print(
+            "forcelabel: warning: the solve did not converge; labels written, marked in meta",
+            file=sys.stderr,
+        )
+        return EXIT_NOT_CONVERGED
+    return 0
+
+
 def cmd_mjcf(args) -> int:
     from forcelabel.mjcf import export_mjcf
 
@@ -100,6 +153,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"forcelabel {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    solve = sub.add_parser("solve", help="label one sequence with forces and report its quality")
+    _add_body_args(solve)
+    solve.add_argument("-o", "--output", type=Path, default=None, help="output .npz")
+    solve.add_argument("--config", type=Path, default=None, help="TOML configuration")
+    solve.add_argument("--contact-model", choices=("interphys", "physpt"), default=None)
+    solve.set_defaults(func=cmd_solve)
     check = sub.add_parser("check", help="validate a seq.npz and run inverse dynamics on it")
     _add_body_args(check)
     check.add_argument("--window", type=int, default=11, help="filter window, frames (odd)")
