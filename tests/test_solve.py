@@ -1,0 +1,119 @@
+"""The force solve on analytic cases: a body standing still, and the output contract."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from forcelabel.cli import EXIT_BAD_INPUT, main
+from forcelabel.config import Config, SolverConfig
+from forcelabel.labeling import OUTPUT_KEYS, label_sequence
+from forcelabel.solve import window_starts
+from pipelines.synthetic import random_smooth_motion, write_npz
+from tests.test_contact_geometry import standing_on_ground
+
+G = 9.81
+CFG = Config(solver=SolverConfig(window_frames=20, window_overlap=6))
+
+
+@pytest.mark.parametrize(
+    "T, W, overlap", [(5, 20, 6), (20, 20, 6), (21, 20, 6), (100, 20, 6), (57, 20, 0)]
+)
+def test_windows_cover_every_frame_with_fixed_length(T, W, overlap):
+    starts = window_starts(T, W, overlap)
+    covered = np.zeros(T, dtype=bool)
+    for s in starts:
+        covered[s : s + W] = True
+        assert s + min(W, T) <= T
+    assert covered.all()
+    assert all(b - a <= W - overlap for a, b in zip(starts, starts[1:]))
+
+
+@pytest.fixture(scope="module")
+def standing_labels():
+    seq, body, _ = standing_on_ground(40)
+    return seq, body, label_sequence(seq, CFG)
+
+
+def test_standing_still_is_carried_by_the_soles(standing_labels):
+    """Held still on flat ground: the ground carries m g (to 0.1 %), the root residual is below
+    0.1 % of body weight, nothing adheres, and points off the ground carry nothing."""
+    seq, body, labels = standing_labels
+    a = labels.arrays
+    weight = body.total_mass_kg * G
+    total = a["lambda_s"].sum(axis=1)
+    np.testing.assert_allclose(total[:, 2], weight, rtol=1e-3)
+    assert np.abs(total[:, :2]).max() < 1e-3 * weight
+    assert labels.quality["root_force_pct_bw_median"] < 0.1
+    assert labels.quality["min_normal_force_N"] > -1.0
+    sole = np.array(["heel" in n or "ball" in n or "toe" in n for n in a["names_s"]])
+    assert np.abs(a["lambda_s"][:, ~sole]).max() < 1e-3 * weight
+    assert labels.quality["passed"] and labels.meta["solver"]["converged"]
+    assert np.all(a["A"][..., 0] > 0) and np.all(a["A"][..., 1] > 0)
+    assert np.all(a["A"][..., 2:] >= 0) and np.all(a["A"][..., 3] <= CFG.solver.mu_max + 1e-9)
+
+
+def test_solve_is_deterministic(standing_labels):
+    seq, _, labels = standing_labels
+    again = label_sequence(seq, CFG)
+    for key in ("A", "lambda_s", "tau"):
+        np.testing.assert_array_equal(labels.arrays[key], again.arrays[key])
+
+
+def test_tau_is_inverse_dynamics_minus_contact(standing_labels):
+    """τ + Σ Jᵀλ = M q̈ + C + G exactly: the joint torques are what the contacts leave."""
+    from forcelabel.dynamics import body_dynamics
+    from forcelabel.kinematics import body_trajectory
+
+    seq, body, labels = standing_labels
+    dyn = body_dynamics(body, body_trajectory(seq, body.model))
+    root = labels.arrays["tau"][:, 69:75]
+    np.testing.assert_array_equal(root, labels.arrays["residual_root"])
+    tau_id_root_force = dyn.tau_id[:, 72:75]
+    np.testing.assert_allclose(
+        labels.arrays["lambda_s"].sum(axis=1) + root[:, 3:6], tau_id_root_force, atol=1e-9
+    )
+
+
+def test_cli_writes_the_output_contract(tmp_path, capsys):
+    seq, _, _ = standing_on_ground(20)
+    arrays = random_smooth_motion(20)
+    arrays.update(root_pos=seq.root_pos_m, root_orient=seq.root_orient, pose_body=seq.pose_body)
+    path = write_npz(tmp_path / "stand_seq.npz", arrays)
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text("[solver]\nwindow_frames = 20\nwindow_overlap = 6\n")
+    out = tmp_path / "labels.npz"
+    assert main(["solve", str(path), "-o", str(out), "--config", str(cfg)]) == 0
+    printed = capsys.readouterr().out
+    assert "root force" in printed and "PASS" in printed and str(out) in printed
+    with np.load(out) as f:
+        assert set(f.files) == set(OUTPUT_KEYS)
+        T, Cs, Co = 20, len(f["names_s"]), len(f["names_o"])
+        shapes = {
+            "tau": (T, 75),
+            "lambda_s": (T, Cs, 3),
+            "lambda_o": (T, Co, 3),
+            "A": (T, Cs, 4),
+            "B": (T, Co, 4),
+            "H": (T, 6),
+            "points_s": (T, Cs, 3),
+            "points_o": (T, Co, 3),
+            "residual_root": (T, 6),
+            "residual_obj": (T, 6),
+        }
+        for key, shape in shapes.items():
+            assert f[key].shape == shape, key
+        meta = json.loads(str(f["meta"]))
+    assert meta["config"]["solver"]["window_frames"] == 20
+    assert meta["config"]["contact_law"]["d0_m"] == pytest.approx(0.01)
+    assert meta["body"]["inertia_source"] == "de_leva" and "forcelabel_version" in meta
+
+
+def test_cli_solve_bad_input_exit_2(tmp_path, capsys):
+    arrays = random_smooth_motion(20)
+    del arrays["fps"]
+    path = write_npz(tmp_path / "nofps_seq.npz", arrays)
+    assert main(["solve", str(path)]) == EXIT_BAD_INPUT
+    assert "'fps'" in capsys.readouterr().err
