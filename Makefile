@@ -23,13 +23,13 @@ bench: $(STAMP)
 
 OUT ?= out
 
-# Until the solver (#4) and the dataset pipeline (#5) land, `make label` runs what exists on a
-# synthetic sample: validation, body, kinematics and inverse dynamics, and the MJCF export.
+# Until the dataset pipeline (#5) lands, `make label` labels one synthetic sample sequence
+# (standing, arms swinging) with `forcelabel solve` and exports its body to MuJoCo.
 label: $(STAMP)
-	$(PY) -m pipelines.synthetic $(OUT)/sample/synthetic_seq.npz --frames 300
-	$(VENV)/bin/forcelabel check $(OUT)/sample/synthetic_seq.npz
-	$(VENV)/bin/forcelabel mjcf $(OUT)/sample/synthetic_seq.npz -o $(OUT)/sample/synthetic_body.xml
-	@echo "output: $(OUT)/sample/  (force labels themselves arrive with the solver, issue #4)"
+	$(PY) -m pipelines.synthetic $(OUT)/sample/standing_seq.npz --frames 150 --standing
+	$(VENV)/bin/forcelabel solve $(OUT)/sample/standing_seq.npz -o $(OUT)/sample/standing_labels.npz
+	$(VENV)/bin/forcelabel mjcf $(OUT)/sample/standing_seq.npz -o $(OUT)/sample/standing_body.xml
+	@echo "output: $(OUT)/sample/ (labels: standing_labels.npz; datasets arrive with issue #5)"
 
 clean-venv:
 	rm -rf $(VENV)

@@ -104,6 +104,45 @@ def random_smooth_motion(
     }
 
 
+def standing_motion(
+    num_frames: int,
+    fps: float = 30.0,
+    arm_amplitude_rad: float = 0.0,
+    arm_frequency_hz: float = 0.5,
+) -> dict[str, np.ndarray]:
+    """The nominal body standing upright on the ground plane z = 0, feet flat, pelvis still.
+
+    The soles (8.5 cm below the ankle joints, see ``forcelabel.contact_points``) touch z = 0.
+    With ``arm_amplitude_rad`` > 0 both shoulders swing forward and back (about the rest
+    frame's x axis) at ``arm_frequency_hz``, which moves the COM while the feet stay planted.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from forcelabel.contact_points import default_scene_points
+    from forcelabel.skeleton import PARENTS
+
+    offsets = nominal_rest_offsets()
+    joints = np.zeros((24, 3))
+    for j in range(1, 24):
+        joints[j] = joints[PARENTS[j]] + offsets[j]
+    points = default_scene_points(offsets)
+    lowest_rest_y = min(joints[j, 1] + o[1] for j, o in zip(points.joint, points.offset_m))
+    t = np.arange(num_frames) / fps
+    pose = np.zeros((num_frames, 69))
+    swing = arm_amplitude_rad * np.sin(2 * np.pi * arm_frequency_hz * t)
+    for shoulder in (16, 17):
+        pose[:, 3 * (shoulder - 1)] = swing
+    arrays = random_smooth_motion(2)
+    arrays.update(
+        fps=np.array(float(fps)),
+        root_pos=np.tile([0.0, 0.0, -lowest_rest_y], (num_frames, 1)),
+        root_orient=np.tile(Rotation.from_matrix(Y_UP_TO_Z_UP).as_rotvec(), (num_frames, 1)),
+        pose_body=pose,
+        seq_name=np.array("synthetic_standing"),
+    )
+    return arrays
+
+
 def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
     """Write ``arrays`` as an uncompressed ``.npz`` (no pickled objects) and return the path."""
     path = Path(path)
@@ -119,9 +158,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--standing", action="store_true", help="standing on the ground, arms swinging"
+    )
     args = parser.parse_args(argv)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    write_npz(args.out, random_smooth_motion(args.frames, seed=args.seed))
+    arrays = (
+        standing_motion(args.frames, arm_amplitude_rad=0.6)
+        if args.standing
+        else random_smooth_motion(args.frames, seed=args.seed)
+    )
+    write_npz(args.out, arrays)
     print(f"wrote {args.out}")
     return 0
 

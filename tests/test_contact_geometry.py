@@ -9,39 +9,20 @@ from scipy.optimize import nnls
 from forcelabel.body import build_body
 from forcelabel.contact_geometry import scene_contact_inputs
 from forcelabel.contact_law import ContactLawConfig
-from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE, body_dynamics, point_positions
+from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE, body_dynamics
 from forcelabel.geometry.ground import GroundPlane
 from forcelabel.kinematics import body_trajectory
-from pipelines.synthetic import Y_UP_TO_Z_UP
-from tests.helpers import make_sequence
+from forcelabel.sequence import validate_sequence
+from pipelines.synthetic import standing_motion
 
 G = 9.81
 
 
 def standing_on_ground(num_frames=15):
-    """The rest pose, upright, lowered until the lowest sole candidate touches z = 0."""
-    from scipy.spatial.transform import Rotation
-
-    orient = np.tile(Rotation.from_matrix(Y_UP_TO_Z_UP).as_rotvec(), (num_frames, 1))
-    seq = make_sequence(
-        num_frames,
-        root_orient=orient,
-        root_pos=np.zeros((num_frames, 3)),
-        pose_body=np.zeros((num_frames, 69)),
-    )
+    """The nominal body standing still, its lowest sole candidates touching z = 0."""
+    seq = validate_sequence(standing_motion(num_frames), "standing")
     body = build_body(seq)
-    dyn = body_dynamics(body, body_trajectory(seq, body.model))
-    lowest = point_positions(dyn, body.scene_points.joint, body.scene_points.offset_m)[
-        0, :, 2
-    ].min()
-    seq = make_sequence(
-        num_frames,
-        root_orient=orient,
-        root_pos=np.tile([0.0, 0.0, -lowest], (num_frames, 1)),
-        pose_body=np.zeros((num_frames, 69)),
-    )
-    dyn = body_dynamics(body, body_trajectory(seq, body.model))
-    return seq, body, dyn
+    return seq, body, body_dynamics(body, body_trajectory(seq, body.model))
 
 
 def test_standing_inputs_are_still_and_on_the_ground():
