@@ -19,9 +19,9 @@ from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import bench_dynamics, bench_geometry, bench_voxels  # noqa: E402
+from benchmarks import bench_dynamics, bench_geometry, bench_solve, bench_voxels  # noqa: E402
 
-BENCHMARKS = [bench_dynamics, bench_geometry, bench_voxels]
+BENCHMARKS = [bench_dynamics, bench_geometry, bench_voxels, bench_solve]
 
 
 def main() -> int:

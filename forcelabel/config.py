@@ -60,7 +60,9 @@ class SolverConfig:
     expand : expand the NLP to CasADi SX (slower build, much faster evaluations).
     ipopt : IPOPT options passed through unchanged. ``mumps_pivot_order = 5`` (METIS):
         measured 2.5 s against 12–22 s with MUMPS's other orderings on a 30-frame window,
-        whose default ordering fills the KKT factor.
+        whose default ordering fills the KKT factor. Warm-start options with a small
+        ``mu_init``: every window starts near its solution (the previous window's, or the
+        priors), measured 4 instead of 9–10 iterations a window, 119 against 61 frames/s.
     """
 
     window_frames: int = 60
@@ -84,6 +86,10 @@ class SolverConfig:
             "print_level": 0,
             "sb": "yes",
             "mumps_pivot_order": 5,
+            "warm_start_init_point": "yes",
+            "mu_init": 1e-4,
+            "warm_start_bound_push": 1e-6,
+            "warm_start_mult_bound_push": 1e-6,
         }
     )
 

@@ -145,14 +145,14 @@ def _frame_functions(shape: WindowShape, cfg: Config, weight_N: float, obj_weigh
     r_torque = (tau_id[69:72] - torque) / weight_N
     r_force = (tau_id[72:75] - total) / weight_N
     # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L) / W point-major.
-    Q = ca.reshape(joint_Q, 3 * C, 3 * C)
-    joint_cost = ca.bilin(Q, ell, ell) - 2.0 * ca.dot(joint_q, ell)
     cost = (
         s.w_root_force * ca.sumsqr(r_force)
         + s.w_root_torque * ca.sumsqr(r_torque)
-        + s.w_joint_torque * joint_cost
         + s.w_prior * ca.sumsqr(x - 1.0)
     )
+    if s.w_joint_torque > 0:
+        Q = ca.reshape(joint_Q, 3 * C, 3 * C)
+        cost = cost + s.w_joint_torque * (ca.bilin(Q, ell, ell) - 2.0 * ca.dot(joint_q, ell))
     if shape.has_object and Co > 0:
         L_o = -L[:, Cs:]  # forces on the object
         lev_o = ca.reshape(lever_obj, 3, Co)
@@ -276,7 +276,10 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     starts = window_starts(T, W, cfg.solver.window_overlap)
     for k, s0 in enumerate(starts):
         frames = slice(s0, s0 + W)
-        x0 = np.where(have[frames, None], solution[frames], prior_frame[None, :])
+        # Warm start: solved frames keep their values, new ones start from the last solved
+        # frame (motion is continuous), the very first window from the priors.
+        last = solution[s0 - 1 + int(have[s0 : s0 + W].sum())] if k > 0 else prior_frame
+        x0 = np.where(have[frames, None], solution[frames], last[None, :])
         params = data.frame_parameters(s0, s0 + W)
         out = built.solver(
             x0=x0.reshape(-1),  # frame-major = column-major vec of V (nvf, W)

@@ -1,0 +1,108 @@
+"""End-to-end labelling throughput: read, geometry, dynamics, solve, write.
+
+Ours: ``forcelabel solve``'s path (``read_sequence`` → ``label_sequence`` → ``Labels.save``)
+on a 300-frame sequence, reported with the one-off solver build excluded (what every further
+sequence of the same shape costs) and included. Baseline, measured in the same run: the
+straightforward formulation — all 75 Euler–Lagrange rows as residuals, all ``τ`` as
+variables, the contact law substituted, constants embedded, one NLP for the whole sequence —
+on the first ``BASELINE_FRAMES`` frames (it does not scale to 300 in a benchmark's time).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from forcelabel.config import Config
+from forcelabel.labeling import label_sequence
+from forcelabel.sequence import read_sequence
+from pipelines.synthetic import standing_motion, write_npz
+
+TARGET_FPS = 100.0
+BASELINE_FRAMES = 10
+
+
+def _straightforward_fps(seq, cfg: Config, num_frames: int) -> float:
+    """Build and solve the naive NLP on the first ``num_frames`` frames; frames per second."""
+    from forcelabel.body import build_body
+    from forcelabel.contact_geometry import scene_contact_inputs
+    from forcelabel.contact_law import contact_force_function
+    from forcelabel.dynamics import body_dynamics
+    from forcelabel.geometry.scene import Scene
+    from forcelabel.kinematics import body_trajectory
+
+    start = time.perf_counter()
+    body = build_body(seq)
+    dyn = body_dynamics(body, body_trajectory(seq, body.model, cfg.filter))
+    inputs = scene_contact_inputs(body, dyn, Scene.from_sequence(seq))
+    law = contact_force_function(cfg.contact_law)
+    prior = np.array([2e4, 2e2, 1e3, 0.5])
+    weight = body.total_mass_kg * 9.81
+    C = len(inputs.names)
+    opti = ca.Opti()
+    cost = 0
+    for t in range(num_frames):
+        tau = opti.variable(75)
+        coeff = opti.variable(4, C)
+        opti.subject_to(opti.bounded(1e-6, coeff, 50))
+        residual = dyn.tau_id[t] - tau
+        for c in range(C):
+            f, _ = law(
+                coeff[:, c] * prior,
+                inputs.p_rel_m[t, c],
+                inputs.normal[t, c],
+                inputs.v_rel_mps[t, c],
+                inputs.friction_source[t, c],
+            )
+            residual = residual - ca.mtimes(inputs.jacobian[t, c].T, f)
+        root_weight = np.concatenate([np.full(69, 1e-4), np.ones(6)])
+        cost = cost + ca.sumsqr(
+            np.sqrt(root_weight) * (residual + tau * (root_weight < 1)) / weight
+        )
+        cost = cost + 1e-4 * ca.sumsqr(coeff - 1)
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 200})
+    opti.solve()
+    return num_frames / (time.perf_counter() - start)
+
+
+def run(quick: bool = False) -> list[dict]:
+    num_frames = 90 if quick else 300
+    cfg = Config()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_npz(
+            Path(tmp) / "standing_seq.npz", standing_motion(num_frames, arm_amplitude_rad=0.6)
+        )
+        out = Path(tmp) / "labels.npz"
+        cold_start = time.perf_counter()
+        labels = label_sequence(read_sequence(path), cfg)
+        labels.save(out)
+        cold = time.perf_counter() - cold_start
+        warm_start = time.perf_counter()
+        labels = label_sequence(read_sequence(path), cfg)  # the built solver is reused
+        labels.save(out)
+        warm = time.perf_counter() - warm_start
+        seq = read_sequence(path)
+    baseline = _straightforward_fps(seq, cfg, 5 if quick else BASELINE_FRAMES)
+    fps = num_frames / warm
+    return [
+        {
+            "name": f"label {num_frames} frames, 18 points, solver built",
+            "value": fps,
+            "unit": "frames/s/core",
+            "baseline": f"straightforward NLP ({BASELINE_FRAMES} frames)",
+            "baseline_value": baseline,
+            "ratio_vs_baseline": fps / baseline,
+            "target": f">= {TARGET_FPS:.0f} frames/s/core",
+            "met": fps >= TARGET_FPS,
+        },
+        {
+            "name": f"label {num_frames} frames incl. solver build",
+            "value": num_frames / cold,
+            "unit": "frames/s/core",
+        },
+    ]
