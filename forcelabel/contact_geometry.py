@@ -35,7 +35,8 @@ class ContactInputs:
     signed_distance_m : (T, C) m, positive outside.
     v_rel_mps : (T, C, 3) m/s, ``ṗ − ẋ``.
     friction_source : (T, C, 3) m/s², the static-friction direction source ``s``.
-    jacobian : (T, C, 3, 75) label-layout point Jacobians (``Jᵀ f`` = generalized force).
+    jacobian : (T, C, 3, 75) label-layout point Jacobians (``Jᵀ f`` = generalized force);
+        None for points fixed on the object (their forces do not act on the human).
     """
 
     names: tuple[str, ...]
@@ -46,7 +47,7 @@ class ContactInputs:
     signed_distance_m: np.ndarray
     v_rel_mps: np.ndarray
     friction_source: np.ndarray
-    jacobian: np.ndarray
+    jacobian: np.ndarray | None
 
     def forces(self, cfg: ContactLawConfig, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forces on the human (T, C, 3) N and signed normal components (T, C) N for
@@ -57,9 +58,13 @@ class ContactInputs:
 def _inputs(body, dyn, points: ContactPoints, surface, source_fn) -> ContactInputs:
     p, p_dot, p_ddot = point_motion(body, dyn, points.joint, points.offset_m)
     _, jac = point_jacobians(body, dyn, points.joint, points.offset_m)
+    return _against(points.names, p, p_dot, p_ddot, surface, source_fn, jac)
+
+
+def _against(names, p, p_dot, p_ddot, surface, source_fn, jac) -> ContactInputs:
     hit = surface.query(p)
     return ContactInputs(
-        names=points.names,
+        names=tuple(names),
         points_W=p,
         nearest_W=hit.x_W,
         p_rel_m=p - hit.x_W,
@@ -95,3 +100,14 @@ def hand_contact_inputs(
         moving_mesh,
         lambda p_ddot, hit: np.broadcast_to(source, p_ddot.shape).copy(),
     )
+
+
+def object_scene_inputs(obj_dyn, points_O_m: np.ndarray, scene) -> ContactInputs:
+    """Inputs for points fixed on the object (``points_O_m`` (C, 3), object frame at scale)
+    against the static scene; the friction source is the point's acceleration relative to
+    the surface, as for the human's scene points."""
+    from forcelabel.object_model import material_point_motion
+
+    p, p_dot, p_ddot = material_point_motion(obj_dyn, points_O_m)
+    names = [f"object{i}" for i in range(len(points_O_m))]
+    return _against(names, p, p_dot, p_ddot, scene, lambda acc, hit: acc - hit.a_W, None)

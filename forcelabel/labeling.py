@@ -18,7 +18,12 @@ import numpy as np
 from forcelabel import __version__
 from forcelabel.body import build_body
 from forcelabel.config import Config
-from forcelabel.contact_geometry import ContactInputs, hand_contact_inputs, scene_contact_inputs
+from forcelabel.contact_geometry import (
+    ContactInputs,
+    hand_contact_inputs,
+    object_scene_inputs,
+    scene_contact_inputs,
+)
 from forcelabel.contact_law import evaluate
 from forcelabel.dynamics import JOINTS, body_dynamics
 from forcelabel.kinematics import body_trajectory, object_trajectory
@@ -67,151 +72,160 @@ def _geometry_columns(inputs: ContactInputs) -> np.ndarray:
     )
 
 
-def _object_stage(seq, cfg: Config):
+@dataclass
+class _Stages:
+    """What the stages before the solve produced for one sequence."""
+
+    body: object
+    dyn: object
+    weight_N: float
+    scene_in: ContactInputs
+    hand_in: ContactInputs | None = None
+    obj_body: object = None
+    obj_dyn: object = None
+    obj_scene_in: ContactInputs | None = None
+    obj_weight_N: float = 1.0
+
+
+def _prepare(seq, cfg: Config, body_model_file) -> _Stages:
     from forcelabel.geometry.mesh import TriangleMesh
     from forcelabel.geometry.moving import MovingRigidMesh
+    from forcelabel.geometry.scene import Scene
+    from forcelabel.object_model import object_candidate_points
 
+    body = build_body(seq, body_model_file=body_model_file)
+    dyn = body_dynamics(body, body_trajectory(seq, body.model, cfg.filter))
+    g = float(np.linalg.norm(seq.gravity_mps2))
+    scene = Scene.from_sequence(seq)
+    stages = _Stages(body, dyn, body.total_mass_kg * g, scene_contact_inputs(body, dyn, scene))
     obj = seq.obj
+    if obj is None:
+        return stages
     obj_body = build_object(obj, seq.gravity_mps2, seq.source)
-    traj = object_trajectory(obj, seq.fps_hz, cfg.filter)
-    dyn = object_dynamics(obj_body, traj)
-    m = dyn.motion
-    mesh = TriangleMesh.cached(obj.verts_m, obj.faces)
-    scale = np.full(traj.num_frames, obj_body.scale)
+    obj_dyn = object_dynamics(obj_body, object_trajectory(obj, seq.fps_hz, cfg.filter))
+    m = obj_dyn.motion
     moving = MovingRigidMesh(
-        mesh, m["R_WB"], m["p_W"], scale, m["v_W"], m["w_W"], m["a_W"], m["dw_W"]
+        TriangleMesh.cached(obj.verts_m, obj.faces),
+        m["R_WB"],
+        m["p_W"],
+        np.full(seq.num_frames, obj_body.scale),
+        m["v_W"],
+        m["w_W"],
+        m["a_W"],
+        m["dw_W"],
     )
-    return obj_body, dyn, moving
+    stages.hand_in = hand_contact_inputs(body, dyn, moving, obj_dyn.acom_W, seq.gravity_mps2)
+    candidates = object_candidate_points(obj_body, obj.verts_m, obj.faces)
+    stages.obj_scene_in = object_scene_inputs(obj_dyn, candidates, scene)
+    stages.obj_body, stages.obj_dyn = obj_body, obj_dyn
+    stages.obj_weight_N = obj_body.mass_kg * g
+    return stages
+
+
+def _problem(st: _Stages, T: int) -> ProblemData:
+    human = [st.scene_in] + ([st.hand_in] if st.hand_in is not None else [])
+    groups = human + ([st.obj_scene_in] if st.obj_scene_in is not None else [])
+    if st.obj_dyn is not None:
+        origin = st.obj_dyn.origin_W[:, None, :]
+        lever_obj = np.concatenate(
+            [st.hand_in.nearest_W - origin, st.obj_scene_in.points_W - origin], axis=1
+        )
+        obj_wrench = st.obj_dyn.wrench_W
+    else:
+        lever_obj, obj_wrench = np.zeros((T, 0, 3)), np.zeros((T, 6))
+    return ProblemData(
+        geometry=np.concatenate([_geometry_columns(g) for g in groups], axis=1),
+        lever_root_m=np.concatenate([g.points_W for g in human], axis=1)
+        - st.dyn.joint_pos_W[:, None, 0],
+        joint_map=np.concatenate([g.jacobian[..., JOINTS] for g in human], axis=1),
+        tau_id=st.dyn.tau_id,
+        obj_wrench=obj_wrench,
+        lever_obj_m=lever_obj,
+        weight_N=st.weight_N,
+        obj_weight_N=st.obj_weight_N,
+        num_scene=len(st.scene_in.names),
+        num_hand=0 if st.hand_in is None else len(st.hand_in.names),
+        has_object=st.hand_in is not None,
+        num_obj_scene=0 if st.obj_scene_in is None else len(st.obj_scene_in.names),
+    )
 
 
 def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
     """Solve a :class:`forcelabel.sequence.Sequence` and assemble its labels."""
-    from forcelabel.geometry.scene import Scene
-
     start = time.perf_counter()
-    body = build_body(seq, body_model_file=body_model_file)
-    traj = body_trajectory(seq, body.model, cfg.filter)
-    dyn = body_dynamics(body, traj)
-    weight = body.total_mass_kg * float(np.linalg.norm(seq.gravity_mps2))
-    scene = Scene.from_sequence(seq)
-    scene_in = scene_contact_inputs(body, dyn, scene)
-    T = seq.num_frames
-    if seq.obj is not None:
-        obj_body, obj_dyn, moving = _object_stage(seq, cfg)
-        hand_in = hand_contact_inputs(body, dyn, moving, obj_dyn.acom_W, seq.gravity_mps2)
-        obj_weight = obj_body.mass_kg * float(np.linalg.norm(seq.gravity_mps2))
-        parts = [scene_in, hand_in]
-        obj_wrench = obj_dyn.wrench_W
-        lever_obj = hand_in.nearest_W - obj_dyn.origin_W[:, None, :]
-    else:
-        obj_body = obj_dyn = hand_in = None
-        obj_weight = 1.0
-        parts = [scene_in]
-        obj_wrench = np.zeros((T, 6))
-        lever_obj = np.zeros((T, 0, 3))
-    pelvis = dyn.joint_pos_W[:, None, 0]
-    data = ProblemData(
-        geometry=np.concatenate([_geometry_columns(p) for p in parts], axis=1),
-        lever_root_m=np.concatenate([p.points_W for p in parts], axis=1) - pelvis,
-        joint_map=np.concatenate([p.jacobian[..., JOINTS] for p in parts], axis=1),
-        tau_id=dyn.tau_id,
-        obj_wrench=obj_wrench,
-        lever_obj_m=lever_obj,
-        weight_N=weight,
-        obj_weight_N=obj_weight,
-        num_scene=len(scene_in.names),
-        num_hand=0 if hand_in is None else len(hand_in.names),
-        has_object=hand_in is not None,
-    )
-    result = solve_coefficients(data, cfg)
-    return _assemble(
-        seq,
-        cfg,
-        body,
-        dyn,
-        scene_in,
-        hand_in,
-        obj_body,
-        obj_dyn,
-        result,
-        weight,
-        obj_weight,
-        time.perf_counter() - start,
-    )
+    stages = _prepare(seq, cfg, body_model_file)
+    result = solve_coefficients(_problem(stages, seq.num_frames), cfg)
+    return _assemble(seq, cfg, stages, result, time.perf_counter() - start)
 
 
-def _assemble(
-    seq,
-    cfg,
-    body,
-    dyn,
-    scene_in,
-    hand_in,
-    obj_body,
-    obj_dyn,
-    result: SolveResult,
-    weight,
-    obj_weight,
-    wall_s,
-) -> Labels:
-    T = seq.num_frames
-    Cs = len(scene_in.names)
-    A = result.coeff[:, :Cs]
-    lambda_s, normal_s = evaluate(
+def _forces(cfg: Config, inputs: ContactInputs, coeff: np.ndarray):
+    return evaluate(
         cfg.contact_law,
-        A,
-        scene_in.p_rel_m,
-        scene_in.normal,
-        scene_in.v_rel_mps,
-        scene_in.friction_source,
+        coeff,
+        inputs.p_rel_m,
+        inputs.normal,
+        inputs.v_rel_mps,
+        inputs.friction_source,
     )
-    contacts = [(scene_in, lambda_s)]
-    if hand_in is not None:
-        B = result.coeff[:, Cs:]
-        lambda_o, normal_o = evaluate(
-            cfg.contact_law,
-            B,
-            hand_in.p_rel_m,
-            hand_in.normal,
-            hand_in.v_rel_mps,
-            hand_in.friction_source,
+
+
+def _assemble(seq, cfg: Config, st: _Stages, result: SolveResult, wall_s: float) -> Labels:
+    T = seq.num_frames
+    Cs = len(st.scene_in.names)
+    A = result.coeff[:, :Cs]
+    lambda_s, normal_s = _forces(cfg, st.scene_in, A)
+    generalized = np.einsum("tcik,tci->tk", st.scene_in.jacobian, lambda_s)
+    arrays = {}
+    normals = [normal_s]
+    if st.hand_in is not None:
+        Co = len(st.hand_in.names)
+        B = result.coeff[:, Cs : Cs + Co]
+        lambda_o, normal_o = _forces(cfg, st.hand_in, B)
+        generalized = generalized + np.einsum("tcik,tci->tk", st.hand_in.jacobian, lambda_o)
+        A_obj = result.coeff[:, Cs + Co :]
+        lambda_obj_s, normal_obj_s = _forces(cfg, st.obj_scene_in, A_obj)
+        origin = st.obj_dyn.origin_W
+        applied = contact_wrench_W(origin, st.hand_in.nearest_W, -lambda_o) + contact_wrench_W(
+            origin, st.obj_scene_in.points_W, lambda_obj_s
         )
-        contacts.append((hand_in, lambda_o))
-        obj_applied = contact_wrench_W(obj_dyn.origin_W, hand_in.nearest_W, -lambda_o)
-        residual_obj = obj_dyn.wrench_W - obj_applied
-        points_o, names_o = hand_in.points_W, hand_in.names
+        residual_obj = st.obj_dyn.wrench_W - applied
+        points_o, names_o = st.hand_in.points_W, st.hand_in.names
+        normals.append(normal_o)
+        arrays.update(
+            obj_scene_force=lambda_obj_s.sum(axis=1),
+            A_obj=A_obj,
+            lambda_obj_s=lambda_obj_s,
+            points_obj_s=st.obj_scene_in.points_W,
+            names_obj_s=np.array(st.obj_scene_in.names),
+        )
     else:
-        Co = len(body.hand_points)
-        B = np.zeros((T, Co, 4))
-        lambda_o = np.zeros((T, Co, 3))
-        normal_o = np.zeros((T, Co))
+        Co = len(st.body.hand_points)
+        B, lambda_o = np.zeros((T, Co, 4)), np.zeros((T, Co, 3))
         residual_obj = np.zeros((T, 6))
-        points_o, names_o = np.zeros((T, Co, 3)), body.hand_points.names
-    generalized = sum(np.einsum("tcik,tci->tk", inp.jacobian, lam) for inp, lam in contacts)
-    tau = dyn.tau_id - generalized  # joints: the torques; root: what no contact explains
-    residual_root = tau[:, 69:75]
-    H = np.concatenate([dyn.joint_pos_W[:, 22], dyn.joint_pos_W[:, 23]], axis=1)
-    arrays = {
-        "tau": tau,
-        "lambda_s": lambda_s,
-        "lambda_o": lambda_o,
-        "A": A,
-        "B": B,
-        "H": H,
-        "points_s": scene_in.points_W,
-        "points_o": points_o,
-        "names_s": np.array(scene_in.names),
-        "names_o": np.array(names_o),
-        "residual_root": residual_root,
-        "residual_obj": residual_obj,
-    }
+        points_o, names_o = np.zeros((T, Co, 3)), st.body.hand_points.names
+    tau = st.dyn.tau_id - generalized  # joints: the torques; root: what no contact explains
+    dyn = st.dyn
+    arrays.update(
+        tau=tau,
+        lambda_s=lambda_s,
+        lambda_o=lambda_o,
+        A=A,
+        B=B,
+        H=np.concatenate([dyn.joint_pos_W[:, 22], dyn.joint_pos_W[:, 23]], axis=1),
+        points_s=st.scene_in.points_W,
+        points_o=points_o,
+        names_s=np.array(st.scene_in.names),
+        names_o=np.array(names_o),
+        residual_root=tau[:, 69:75],
+        residual_obj=residual_obj,
+    )
     quality = quality_summary(
-        residual_root,
+        tau[:, 69:75],
         residual_obj,
-        np.concatenate([normal_s, normal_o], axis=1),
-        weight,
-        obj_weight,
-        hand_in is not None,
+        np.concatenate(normals, axis=1),
+        st.weight_N,
+        st.obj_weight_N,
+        st.hand_in is not None,
         result,
         wall_s,
         T,
@@ -223,8 +237,8 @@ def _assemble(
         "fps_hz": seq.fps_hz,
         "config": cfg.to_dict(),
         "config_digest": cfg.digest(),
-        "body": body.describe(),
-        "object": None if obj_body is None else obj_body.describe(),
+        "body": st.body.describe(),
+        "object": None if st.obj_body is None else st.obj_body.describe(),
         "solver": {
             "status": result.status,
             "iterations": result.iterations,

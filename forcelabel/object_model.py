@@ -150,3 +150,46 @@ def contact_wrench_W(
     points (T, C, 3) m, world axes."""
     lever = points_W - origin_W[:, None, :]
     return np.concatenate([np.cross(lever, forces_W).sum(axis=1), forces_W.sum(axis=1)], axis=1)
+
+
+MAX_OBJECT_CANDIDATES = 16
+"""Most scene-contact candidates given to an object (its convex hull's vertices, spread out)."""
+
+
+def object_candidate_points(
+    obj_body: ObjectBody, verts_m: np.ndarray, faces: np.ndarray
+) -> np.ndarray:
+    """(C, 3) m, object-frame points (at the object's scale) where the scene may push it.
+
+    The vertices of the scaled mesh's convex hull — where a rigid object can touch a floor
+    or a table — thinned to :data:`MAX_OBJECT_CANDIDATES` by farthest-point sampling
+    (deterministic: it starts from the vertex farthest from the COM). A box keeps its 8
+    corners.
+    """
+    import trimesh
+
+    hull = trimesh.Trimesh(obj_body.scale * np.asarray(verts_m), faces, process=False).convex_hull
+    points = np.asarray(hull.vertices)
+    if len(points) <= MAX_OBJECT_CANDIDATES:
+        return points
+    chosen = [int(np.argmax(np.linalg.norm(points - obj_body.com_O_m, axis=1)))]
+    dist = np.linalg.norm(points - points[chosen[0]], axis=1)
+    while len(chosen) < MAX_OBJECT_CANDIDATES:
+        chosen.append(int(np.argmax(dist)))
+        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[-1]], axis=1))
+    return points[chosen]
+
+
+def material_point_motion(dyn: ObjectDynamics, points_O_m: np.ndarray):
+    """World position, velocity and acceleration (T, C, 3) of points fixed on the object.
+
+    ``points_O_m`` (C, 3) m in the object frame at its scale; ``r = R p_O``:
+    ``p = t + r``, ``ṗ = v_o + ω × r``, ``p̈ = a_o + ω̇ × r + ω × (ω × r)``.
+    """
+    m = dyn.motion
+    r = np.einsum("tij,cj->tci", m["R_WB"], points_O_m)
+    w = m["w_W"][:, None, :]
+    p = dyn.origin_W[:, None, :] + r
+    v = m["v_W"][:, None, :] + np.cross(w, r)
+    a = m["a_W"][:, None, :] + np.cross(m["dw_W"][:, None, :], r) + np.cross(w, np.cross(w, r))
+    return p, v, a

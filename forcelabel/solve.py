@@ -51,16 +51,26 @@ ADHESION_LIMIT_N = 1.0
 
 @dataclass(frozen=True)
 class WindowShape:
-    """What fixes a solver's structure: frames, point counts, whether an object exists."""
+    """What fixes a solver's structure: frames, point counts, whether an object exists.
+
+    Points come in three groups, in this order: human–scene (``num_scene``), hand–object
+    (``num_hand``), object–scene (``num_obj_scene``: fixed on the object, touching the scene).
+    """
 
     num_frames: int
     num_scene: int
     num_hand: int
     has_object: bool
+    num_obj_scene: int = 0
+
+    @property
+    def num_human(self) -> int:
+        """Points whose forces act on the human (scene and hand points)."""
+        return self.num_scene + self.num_hand
 
     @property
     def num_points(self) -> int:
-        return self.num_scene + self.num_hand
+        return self.num_human + self.num_obj_scene
 
 
 @dataclass(frozen=True)
@@ -69,12 +79,13 @@ class ProblemData:
 
     Attributes
     ----------
-    geometry : (T, C, 12) law inputs (scene points first, then hand points), world, SI.
-    lever_root_m : (T, C, 3) m, ``p_c − p_pelvis``, world.
-    joint_map : (T, C, 3, 69) joint columns of the label-layout point Jacobians.
+    geometry : (T, C, 12) law inputs of every point (groups as in :class:`WindowShape`).
+    lever_root_m : (T, H, 3) m, ``p_c − p_pelvis`` of the H human points, world.
+    joint_map : (T, H, 3, 69) joint columns of their label-layout point Jacobians.
     tau_id : (T, 75) label-layout ``M q̈ + C + G`` of the body.
     obj_wrench : (T, 6) (torque about o, force) the object's motion needs, world (zeros if none).
-    lever_obj_m : (T, Co, 3) m, ``x_c − o`` for the hand points, world.
+    lever_obj_m : (T, Co + Cos, 3) m, from the object origin o to where each hand and
+        object–scene force acts on the object, world.
     weight_N : body weight m g. obj_weight_N : object weight (1 if none).
     """
 
@@ -89,10 +100,16 @@ class ProblemData:
     num_scene: int
     num_hand: int
     has_object: bool
+    num_obj_scene: int = 0
 
     @property
     def num_frames(self) -> int:
         return self.tau_id.shape[0]
+
+    def window_shape(self, num_frames: int) -> WindowShape:
+        return WindowShape(
+            num_frames, self.num_scene, self.num_hand, self.has_object, self.num_obj_scene
+        )
 
     def frame_parameters(self, start: int, stop: int) -> np.ndarray:
         """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_layout)."""
@@ -111,8 +128,8 @@ class ProblemData:
 
 
 def _param_sizes(shape: WindowShape) -> list[int]:
-    C, Co = shape.num_points, shape.num_hand
-    return [C * GEOMETRY_WIDTH, C * 3, (3 * C) ** 2, 3 * C, 75, 6, Co * 3]
+    C, H, Co = shape.num_points, shape.num_human, shape.num_hand + shape.num_obj_scene
+    return [C * GEOMETRY_WIDTH, H * 3, (3 * H) ** 2, 3 * H, 75, 6, Co * 3]
 
 
 def _priors(cfg: SolverConfig) -> np.ndarray:
@@ -121,7 +138,7 @@ def _priors(cfg: SolverConfig) -> np.ndarray:
 
 def _frame_functions(shape: WindowShape, cfg: Config, weight_N: float, obj_weight_N: float):
     """SX functions of one frame: cost and constraints, from (variables, parameters)."""
-    C, Cs, Co = shape.num_points, shape.num_scene, shape.num_hand
+    C, Cs, H = shape.num_points, shape.num_scene, shape.num_human
     s = cfg.solver
     prior = ca.DM(_priors(s))
     law = contact_force_function(cfg.contact_law)
@@ -135,27 +152,30 @@ def _frame_functions(shape: WindowShape, cfg: Config, weight_N: float, obj_weigh
     X = ca.reshape(x, 4, C)  # column c: point c
     L = ca.reshape(ell, 3, C) * weight_N  # forces, N
     G = ca.reshape(geo, GEOMETRY_WIDTH, C)
-    lev = ca.reshape(lever, 3, C)
+    lev = ca.reshape(lever, 3, H)
     coeff = X * ca.repmat(prior, 1, C)
     force, normal = law.map(C)(coeff, G[0:3, :], G[3:6, :], G[6:9, :], G[9:12, :])
     g_law = ca.vec(L - force) / weight_N
     g_normal = ca.vec(normal)  # >= -ADHESION_LIMIT_N
-    torque = ca.sum2(ca.cross(lev, L))
-    total = ca.sum2(L)
+    L_h = L[:, :H]  # forces on the human
+    torque = ca.sum2(ca.cross(lev, L_h))
+    total = ca.sum2(L_h)
     r_torque = (tau_id[69:72] - torque) / weight_N
     r_force = (tau_id[72:75] - total) / weight_N
-    # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L) / W point-major.
     cost = (
         s.w_root_force * ca.sumsqr(r_force)
         + s.w_root_torque * ca.sumsqr(r_torque)
         + s.w_prior * ca.sumsqr(x - 1.0)
     )
     if s.w_joint_torque > 0:
-        Q = ca.reshape(joint_Q, 3 * C, 3 * C)
-        cost = cost + s.w_joint_torque * (ca.bilin(Q, ell, ell) - 2.0 * ca.dot(joint_q, ell))
-    if shape.has_object and Co > 0:
-        L_o = -L[:, Cs:]  # forces on the object
-        lev_o = ca.reshape(lever_obj, 3, Co)
+        # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L_h) / W point-major.
+        Q = ca.reshape(joint_Q, 3 * H, 3 * H)
+        ell_h = ell[: 3 * H]
+        cost = cost + s.w_joint_torque * (ca.bilin(Q, ell_h, ell_h) - 2.0 * ca.dot(joint_q, ell_h))
+    if shape.has_object and C > Cs:
+        # On the object: minus the hand forces (third law), plus the scene's forces.
+        L_o = ca.horzcat(-L[:, Cs:H], L[:, H:])
+        lev_o = ca.reshape(lever_obj, 3, C - Cs)
         r_obj_t = (obj_wrench[0:3] - ca.sum2(ca.cross(lev_o, L_o))) / obj_weight_N
         r_obj_f = (obj_wrench[3:6] - ca.sum2(L_o)) / obj_weight_N
         cost = cost + s.w_object * (ca.sumsqr(r_obj_f) + ca.sumsqr(r_obj_t))
@@ -256,9 +276,10 @@ SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     """Solve every window of a sequence and stitch the result (see the module docstring)."""
-    T, C = data.num_frames, data.num_scene + data.num_hand
+    T = data.num_frames
     W = min(cfg.solver.window_frames, T)
-    shape = WindowShape(W, data.num_scene, data.num_hand, data.has_object)
+    shape = data.window_shape(W)
+    C = shape.num_points
     import json
 
     built = build_window_solver(
