@@ -49,12 +49,15 @@ class SolverConfig:
     window_frames : frames per solve window (one built solver serves every window).
     window_overlap : frames shared by consecutive windows (the later window's values win
         past the overlap's middle).
-    w_root_force : weight of the root residual force, per N².
-    w_root_torque : weight of the root residual torque, per (N·m)².
-    w_object : weight of the object's Newton–Euler residual (force and torque), per N².
-    w_joint_torque : weight of the joint torques' size, per (N·m)².
-    w_smooth : weight of the coefficients' frame-to-frame change (scaled units).
-    w_prior : weight of the coefficients' distance from their priors (scaled units).
+    w_root_force : weight of the root residual force (normalised by body weight).
+    w_root_torque : weight of the root residual torque (by body weight × 1 m).
+    w_object : weight of the object's Newton–Euler residual (by the object's weight).
+    w_joint_torque : weight of the joint torques' size (by body weight × 1 m).
+    w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
+    w_prior : weight of the coefficients' distance from their priors (coefficients / priors).
+        The residual weights must dominate: measured on a simulated squat, root weights 1
+        with prior 1e-4 left 0.5–0.9 % of body weight unexplained after 100 iterations;
+        1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
     mu_max : upper bound of μ.
     expand : expand the NLP to CasADi SX (slower build, much faster evaluations).
@@ -67,12 +70,12 @@ class SolverConfig:
 
     window_frames: int = 60
     window_overlap: int = 10
-    w_root_force: float = 1.0
-    w_root_torque: float = 1.0
-    w_object: float = 1.0
+    w_root_force: float = 1e3
+    w_root_torque: float = 1e3
+    w_object: float = 1e3
     w_joint_torque: float = 1e-4
-    w_smooth: float = 1e-2
-    w_prior: float = 1e-4
+    w_smooth: float = 1e-3
+    w_prior: float = 1e-5
     kappa_prior: float = 2.0e4
     delta_prior: float = 2.0e2
     rho_prior: float = 1.0e3

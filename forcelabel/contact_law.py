@@ -14,7 +14,8 @@ with ``h`` the logistic sigmoid and ``s`` the friction-direction source: the con
 acceleration ``p̈`` for the static scene, ``−(a − g)`` of the object for a moving object (the
 paper's two cases; :func:`scene_friction_source`, :func:`object_friction_source`). Every norm
 that divides is regularised, ``‖v‖ → sqrt(‖v‖² + ε²)``, so zero velocity, zero acceleration or a
-point exactly on the surface give finite values.
+point exactly on the surface give finite values; the friction source's ε is larger (see
+:class:`ContactLawConfig`), so a direction is only taken from an acceleration above noise.
 
 One deliberate difference from the paper's text: it writes ``‖p̃‖`` in the first gate and
 ``‖p̃⊥‖`` in the spring. For a point outside the surface (d ≥ 0) and its exact nearest point,
@@ -66,7 +67,11 @@ class ContactLawConfig:
     gamma_s_per_m : sharpness of the static-friction fade in sliding speed, s/m; 100 → fades
         from 0.99 to 0.01 over 9 cm/s around ``v0``.
     v0_mps : sliding speed at which static friction is half faded, m/s.
-    eps : regulariser of every norm that divides (units of the vector: m, m/s or m/s²).
+    eps : regulariser of every norm that divides (units of the vector: m, m/s or m/s²),
+        except the friction source's.
+    eps_source : regulariser of ``‖s∥‖`` in ``d∥ = s∥ / ‖s∥‖``, m/s². Below it the static
+        friction fades in proportion (``d∥ ≈ s∥ / eps_source``): a planted foot's acceleration
+        is mocap noise, and a direction taken from noise would make the solve chase it.
     """
 
     model: str = "interphys"
@@ -77,11 +82,12 @@ class ContactLawConfig:
     gamma_s_per_m: float = 100.0
     v0_mps: float = 0.05
     eps: float = 1e-4
+    eps_source: float = 0.05
 
     def __post_init__(self) -> None:
         if self.model not in CONTACT_MODELS:
             raise ValueError(f"contact model must be one of {CONTACT_MODELS}, got {self.model!r}")
-        for name in ("alpha_per_m", "beta_per_m", "gamma_s_per_m", "eps"):
+        for name in ("alpha_per_m", "beta_per_m", "gamma_s_per_m", "eps", "eps_source"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"contact law: {name} must be > 0, got {getattr(self, name)}")
         for name in ("d0_m", "d1_m", "v0_mps"):
@@ -121,9 +127,8 @@ def _interphys(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
     k = -kappa * (d - cfg.d0_m) - delta * v_n
     f_normal = k * n
     stick = _sigmoid(-cfg.gamma_s_per_m * (_norm(v_rel, cfg.eps) - cfg.v0_mps))
-    f_static = (
-        stick * rho * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * s_par / _norm(s_par, cfg.eps)
-    )
+    direction = s_par / _norm(s_par, cfg.eps_source)
+    f_static = stick * rho * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * direction
     f_kinetic = -mu * _norm(k, cfg.eps) * v_par / _norm(v_par, cfg.eps)
     return gate * (f_normal + f_static + f_kinetic), gate * k
 

@@ -47,23 +47,24 @@ def reference_interphys(cfg, coeff, p_rel, n, v_rel, s):
         * rho
         * abs(nrm(p_par) - cfg.d0_m)
         * s_par
-        / nrm(s_par)
+        / np.sqrt(s_par @ s_par + cfg.eps_source**2)
     )
     f_k = -mu * nrm(np.array([k])) * v_par / nrm(v_par)
     return gate * (k * n + f_s + f_k)
 
 
-def test_matches_an_independent_transcription():
+@pytest.mark.parametrize("speed", [0.3, 0.02])  # sliding, and sticking (static friction on)
+def test_matches_an_independent_transcription(speed):
     rng = np.random.default_rng(0)
     for _ in range(50):
         n = rng.normal(size=3)
         n /= np.linalg.norm(n)
         args = (
             COEFF * rng.uniform(0.5, 2, 4),
-            rng.normal(0, 0.01, 3),
+            n * rng.uniform(-0.01, 0.012) + rng.normal(0, 0.002, 3),
             n,
-            rng.normal(0, 0.3, 3),
-            rng.normal(0, 3, 3),
+            rng.normal(0, speed, 3),
+            rng.normal(0, 0.1, 3),
         )
         ours, _ = evaluate(CFG, *args)
         np.testing.assert_allclose(ours, reference_interphys(CFG, *args), rtol=1e-12, atol=1e-9)
