@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test bench lint label clean-venv
+.PHONY: test bench lint label validate clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -18,10 +18,15 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check forcelabel pipelines tests benchmarks
 
+# The solver against MuJoCo simulations with known forces (prints errors against the targets).
+validate: $(STAMP)
+	$(PY) -m pipelines.validate $(SCENARIOS)
+
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 
 OUT ?= out
+SCENARIOS ?= abcd
 
 # Until the dataset pipeline (#5) lands, `make label` labels one synthetic sample sequence
 # (standing, arms swinging) with `forcelabel solve` and exports its body to MuJoCo.

@@ -218,6 +218,7 @@ def _assemble(seq, cfg: Config, st: _Stages, result: SolveResult, wall_s: float)
         names_o=np.array(names_o),
         residual_root=tau[:, 69:75],
         residual_obj=residual_obj,
+        normal_force_s=normal_s,
     )
     quality = quality_summary(
         tau[:, 69:75],

@@ -9,7 +9,7 @@ import pytest
 
 from forcelabel.cli import EXIT_BAD_INPUT, main
 from forcelabel.config import Config, SolverConfig
-from forcelabel.labeling import OUTPUT_KEYS, label_sequence
+from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import window_starts
 from pipelines.synthetic import random_smooth_motion, write_npz
 from tests.test_contact_geometry import standing_on_ground
@@ -89,7 +89,7 @@ def test_cli_writes_the_output_contract(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "root force" in printed and "PASS" in printed and str(out) in printed
     with np.load(out) as f:
-        assert set(f.files) == set(OUTPUT_KEYS)
+        assert set(f.files) == set(OUTPUT_KEYS) | set(EXTRA_KEYS)
         T, Cs, Co = 20, len(f["names_s"]), len(f["names_o"])
         shapes = {
             "tau": (T, 75),
