@@ -45,6 +45,11 @@ OUTPUT_KEYS = (
     "residual_obj",
     "meta",
 )
+"""The output contract of ``forcelabel solve`` (issue #4)."""
+EXTRA_KEYS = ("normal_force_s",)
+"""Also written: the signed normal component (T, Cs) N of each scene force (> 0 pushes)."""
+OBJECT_SCENE_KEYS = ("obj_scene_force", "A_obj", "lambda_obj_s", "points_obj_s", "names_obj_s")
+"""Written too when there is an object: its own scene-contact candidates (beyond the paper)."""
 CONTACT_THRESHOLD_FRACTION = 0.01
 """A frame "has contact" when some point's normal force exceeds this fraction of body weight."""
 QUALITY_MEDIAN_ROOT_FORCE = 0.01
