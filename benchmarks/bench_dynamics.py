@@ -8,11 +8,10 @@ would write — per frame ``rnea``, ``centerOfMass``, ``computeJointJacobians`` 
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pinocchio as pin
 
+from benchmarks.timing import best_time
 from forcelabel.body import build_body
 from forcelabel.dynamics import body_dynamics, jacobian_to_label_layout, point_jacobians
 from forcelabel.kinematics import body_trajectory
@@ -57,15 +56,6 @@ def _baseline(body, traj, joint, offset):
     return tau, J
 
 
-def _best_time(fn, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def run(quick: bool = False) -> list[dict]:
     num_frames = 200 if quick else 1000
     seq = validate_sequence(random_smooth_motion(num_frames, seed=0), "bench")
@@ -73,13 +63,13 @@ def run(quick: bool = False) -> list[dict]:
     traj = body_trajectory(seq, body.model)
     joint, offset = _points(body)
     repeats = 2 if quick else 5
-    t_ours, (tau, J) = _best_time(lambda: _ours(body, traj, joint, offset), repeats)
-    t_base, (tau_b, J_b) = _best_time(
+    t_ours, (tau, J) = best_time(lambda: _ours(body, traj, joint, offset), repeats)
+    t_base, (tau_b, J_b) = best_time(
         lambda: _baseline(body, traj, joint, offset), 1 if quick else 2
     )
     # The baseline leaves τ in Pinocchio's order; compare the Jacobians it was built for.
     assert np.allclose(J, J_b, atol=1e-10), "ours and the baseline disagree"
-    t_kin, _ = _best_time(lambda: body_trajectory(seq, body.model), repeats)
+    t_kin, _ = best_time(lambda: body_trajectory(seq, body.model), repeats)
     fps = num_frames / t_ours
     return [
         {

@@ -13,11 +13,10 @@ Both are exact; the run asserts they agree to 1e-9 m.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import trimesh
 
+from benchmarks.timing import best_time
 from forcelabel.geometry.ground import GroundPlane
 from forcelabel.geometry.mesh import TriangleMesh
 from forcelabel.geometry.moving import MovingRigidMesh
@@ -75,15 +74,6 @@ def _points(verts_O, faces, rot, trans, rng) -> np.ndarray:
     return np.einsum("tij,tcj->tci", rot, p_O) + trans[:, None]
 
 
-def _best_time(fn, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def run(quick: bool = False) -> list[dict]:
     num_frames = 60 if quick else NUM_FRAMES
     repeats = 1 if quick else 3
@@ -102,8 +92,8 @@ def run(quick: bool = False) -> list[dict]:
         scene = Scene([GroundPlane(0.0), TriangleMesh(verts_S, faces_S, backend=backend)])
         obj.mesh.query(points[0])  # build the indices outside the timing (once per mesh)
         scene.query(points[0])
-        t_obj, q_obj = _best_time(lambda o=obj: o.query(points), repeats)
-        t_scn, q_scn = _best_time(lambda s=scene: s.query(points), repeats)
+        t_obj, q_obj = best_time(lambda o=obj: o.query(points), repeats)
+        t_scn, q_scn = best_time(lambda s=scene: s.query(points), repeats)
         timings[backend] = (t_obj, t_scn)
         answers[backend] = (q_obj, q_scn)
     for a, b in zip(answers["fcl"], answers["numpy"]):

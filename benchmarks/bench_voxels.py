@@ -19,6 +19,7 @@ import time
 import numpy as np
 from scipy import ndimage
 
+from benchmarks.timing import best_time
 from forcelabel.geometry.voxels import VoxelGrid
 
 ORIGIN_M = np.array([-3.0, 0.0, -4.0])  # TRUMANS scene_grid min corner (y up)
@@ -75,15 +76,6 @@ def _trilinear(field, grid, p):
     return ndimage.map_coordinates(field, u, order=1, mode="nearest")
 
 
-def _best_time(fn, repeats):
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def run(quick: bool = False) -> list[dict]:
     occ = trumans_like_occupancy()
     t0 = time.perf_counter()
@@ -93,10 +85,10 @@ def run(quick: bool = False) -> list[dict]:
     n_points = p.shape[0] * p.shape[1]
     field = grid.field_m
     repeats = 3 if quick else 10
-    t_ours, q = _best_time(lambda: grid.query(p), repeats)
-    t_grad, _ = _best_time(lambda: grid.signed_distance_and_gradient(p), repeats)
-    t_base, (x_b, n_b, phi_b) = _best_time(lambda: _baseline(field, grid, p), repeats)
-    t_lin, _ = _best_time(lambda: _trilinear(field, grid, p), repeats)
+    t_ours, q = best_time(lambda: grid.query(p), repeats)
+    t_grad, _ = best_time(lambda: grid.signed_distance_and_gradient(p), repeats)
+    t_base, (x_b, n_b, phi_b) = best_time(lambda: _baseline(field, grid, p), repeats)
+    t_lin, _ = best_time(lambda: _trilinear(field, grid, p), repeats)
     # Same interpolant: the baseline's φ must equal ours, its FD normals agree to O(step²).
     assert np.allclose(q.signed_distance_m.reshape(-1), phi_b, atol=1e-6), "φ differs"
     assert np.allclose(q.n_W.reshape(-1, 3), n_b, atol=1e-3), "normals differ"
