@@ -33,6 +33,7 @@ where they overlap. Solves are deterministic.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -112,7 +113,7 @@ class ProblemData:
         )
 
     def frame_parameters(self, start: int, stop: int) -> np.ndarray:
-        """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_layout)."""
+        """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_sizes)."""
         n = stop - start
         G = self.joint_map[start:stop].reshape(n, -1, 69)  # (n, 3C, 69): τ_joint = b − Gᵀ-sum
         cols = [
@@ -203,8 +204,6 @@ def build_window_solver(
     shape: WindowShape, cfg_json: str, weight_N: float, obj_weight_N: float
 ) -> WindowSolver:
     """Build (once per shape, config and weights) the window NLP and its IPOPT solver."""
-    import json
-
     cfg = Config.from_dict(json.loads(cfg_json))
     start = time.perf_counter()
     W, C = shape.num_frames, shape.num_points
@@ -252,18 +251,17 @@ def window_starts(num_frames: int, window: int, overlap: int) -> list[int]:
 
 @dataclass
 class SolveResult:
-    """The solved coefficients and forces of one sequence, and how the solve went.
+    """The solved coefficients of one sequence, and how the solve went.
 
     Attributes
     ----------
-    coeff : (T, C, 4) ``(κ, δ, ρ, μ)`` of every point (scene points first).
-    force_N : (T, C, 3) the law's forces at those coefficients, on the human, world.
+    coeff : (T, C, 4) ``(κ, δ, ρ, μ)`` of every point (groups as in :class:`WindowShape`);
+        the forces are the law's at these coefficients (:func:`forcelabel.contact_law.evaluate`).
     status : IPOPT ``return_status`` per window. iterations : per window.
     converged : every window succeeded. wall_s : solve time (s). build_s : solver build (s).
     """
 
     coeff: np.ndarray
-    force_N: np.ndarray
     status: list[str] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
     converged: bool = True
@@ -280,8 +278,6 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     W = min(cfg.solver.window_frames, T)
     shape = data.window_shape(W)
     C = shape.num_points
-    import json
-
     built = build_window_solver(
         shape,
         json.dumps(cfg.to_dict(), sort_keys=True),
@@ -293,7 +289,7 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     prior_frame = np.concatenate([np.ones(4 * C), np.zeros(3 * C)])
     solution = np.tile(prior_frame, (T, 1))  # (T, nvf)
     have = np.zeros(T, dtype=bool)
-    result = SolveResult(np.zeros((T, C, 4)), np.zeros((T, C, 3)))
+    result = SolveResult(np.zeros((T, C, 4)))
     starts = window_starts(T, W, cfg.solver.window_overlap)
     for k, s0 in enumerate(starts):
         frames = slice(s0, s0 + W)
