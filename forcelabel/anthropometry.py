@@ -182,11 +182,16 @@ _CLASS_ENDPOINTS: dict[str, tuple[_Point, _Point]] = {
     "upper_trunk": (12, 9),
     "middle_trunk": (9, 3),
     "lower_trunk": (3, _MID_HIPS),
-    "left_upper_arm": (16, 18), "right_upper_arm": (17, 19),
-    "left_forearm": (18, 20), "right_forearm": (19, 21),
-    "left_hand": (20, 22), "right_hand": (21, 23),
-    "left_thigh": (1, 4), "right_thigh": (2, 5),
-    "left_shank": (4, 7), "right_shank": (5, 8),
+    "left_upper_arm": (16, 18),
+    "right_upper_arm": (17, 19),
+    "left_forearm": (18, 20),
+    "right_forearm": (19, 21),
+    "left_hand": (20, 22),
+    "right_hand": (21, 23),
+    "left_thigh": (1, 4),
+    "right_thigh": (2, 5),
+    "left_shank": (4, 7),
+    "right_shank": (5, 8),
     "left_foot": (("ext", 7, 10, _HEEL_BEHIND_ANKLE), ("ext", 10, 7, _TOE_TIP_BEYOND_FOOT)),
     "right_foot": (("ext", 8, 11, _HEEL_BEHIND_ANKLE), ("ext", 11, 8, _TOE_TIP_BEYOND_FOOT)),
 }
@@ -196,7 +201,7 @@ def _table_class(instance: str) -> str:
     """'left_thigh' → 'thigh'."""
     for side in ("left_", "right_"):
         if instance.startswith(side):
-            return instance[len(side):]
+            return instance[len(side) :]
     return instance
 
 
@@ -246,8 +251,14 @@ def _pieces() -> tuple[SegmentPiece, ...]:
             P(shoulder, f"{side}_upper_arm", 1.0, shoulder, elbow, "balance"),
             P(elbow, f"{side}_forearm", 1.0, elbow, wrist, "balance"),
             P(wrist, f"{side}_hand", 2.0 / 3.0, wrist, hand, "mid"),
-            P(hand, f"{side}_hand", 1.0 / 3.0, hand,
-              ("ext", hand, wrist, _FINGER_TIP_BEYOND_HAND), "balance"),
+            P(
+                hand,
+                f"{side}_hand",
+                1.0 / 3.0,
+                hand,
+                ("ext", hand, wrist, _FINGER_TIP_BEYOND_HAND),
+                "balance",
+            ),
         ]
     return tuple(sorted(rows, key=lambda r: r.segment))
 
@@ -273,9 +284,7 @@ def _resolve(point: _Point, p: np.ndarray) -> np.ndarray:
 def _check_offsets(rest_offsets_m: np.ndarray) -> np.ndarray:
     off = np.asarray(rest_offsets_m, dtype=float)
     if off.shape != (NUM_JOINTS, 3):
-        raise BodyModelError(
-            f"rest_offsets: expected shape ({NUM_JOINTS}, 3), got {off.shape}"
-        )
+        raise BodyModelError(f"rest_offsets: expected shape ({NUM_JOINTS}, 3), got {off.shape}")
     if not np.all(np.isfinite(off)):
         raise BodyModelError("rest_offsets: contains non-finite values")
     return off
@@ -445,8 +454,9 @@ def de_leva_segments(
         # ---- mass shares ----
         fixed = sum(pc.share for pc in pieces if not isinstance(pc.share, str))
         lengths = {
-            pc.segment: _unit(_resolve(pc.end, p) - _resolve(pc.origin, p),
-                              f"segment {pc.segment}")[1]
+            pc.segment: _unit(
+                _resolve(pc.end, p) - _resolve(pc.origin, p), f"segment {pc.segment}"
+            )[1]
             for pc in pieces
             if pc.share == "length"
         }

@@ -264,14 +264,23 @@ def load_body_model_file(path: str | Path) -> BodyModelFile:
             f"(parents {parents[:_NUM_BODY].tolist()})"
         )
 
-    for key, arr in (("v_template", v_template), ("shapedirs", shapedirs),
-                     ("J_regressor", j_reg), ("weights", weights)):
+    for key, arr in (
+        ("v_template", v_template),
+        ("shapedirs", shapedirs),
+        ("J_regressor", j_reg),
+        ("weights", weights),
+    ):
         if not np.all(np.isfinite(arr)):
             raise BodyModelError(f"{name}: key '{key}': contains non-finite values")
 
     return BodyModelFile(
-        v_template=v_template, faces=faces, shapedirs=shapedirs, J_regressor=j_reg,
-        weights=weights, parents=parents, path=name,
+        v_template=v_template,
+        faces=faces,
+        shapedirs=shapedirs,
+        J_regressor=j_reg,
+        weights=weights,
+        parents=parents,
+        path=name,
     )
 
 
@@ -351,15 +360,18 @@ def _cap_triangles(
 
     # nodes are (label, vertex) pairs; loops are connected components of the boundary edges
     keys, inv = np.unique(np.concatenate([lab * n_v + a, lab * n_v + b]), return_inverse=True)
-    na, nb = inv[: a.size], inv[a.size:]
+    na, nb = inv[: a.size], inv[a.size :]
     graph = coo_matrix((np.ones(a.size), (na, nb)), shape=(keys.size, keys.size))
     n_loops, comp = connected_components(graph, directed=True, connection="weak")
     node_vertex = keys % n_v
     counts = np.bincount(comp, minlength=n_loops).astype(float)
-    centroid = np.stack(
-        [np.bincount(comp, weights=verts[node_vertex, k], minlength=n_loops) for k in range(3)],
-        axis=1,
-    ) / counts[:, None]
+    centroid = (
+        np.stack(
+            [np.bincount(comp, weights=verts[node_vertex, k], minlength=n_loops) for k in range(3)],
+            axis=1,
+        )
+        / counts[:, None]
+    )
     loop = comp[na]
     cap = np.stack([verts[b], verts[a], centroid[loop]], axis=1)
     return cap, lab
@@ -393,8 +405,10 @@ def _mass_properties(
         axis=1,
     )
     outer = (
-        np.einsum("ni,nj->nij", v0, v0) + np.einsum("ni,nj->nij", v1, v1)
-        + np.einsum("ni,nj->nij", v2, v2) + np.einsum("ni,nj->nij", s, s)
+        np.einsum("ni,nj->nij", v0, v0)
+        + np.einsum("ni,nj->nij", v1, v1)
+        + np.einsum("ni,nj->nij", v2, v2)
+        + np.einsum("ni,nj->nij", s, s)
     ) * (det / 120.0)[:, None, None]
     second = np.zeros((n, 3, 3))
     np.add.at(second, labels, outer)  # ∫ x xᵀ dV about the joint

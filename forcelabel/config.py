@@ -32,7 +32,8 @@ from forcelabel.contact_law import ContactLawConfig
 from forcelabel.kinematics import FilterConfig
 
 
-def _from_dict(cls, values: dict, section: str):
+def dataclass_from_dict(cls, values: dict, section: str):
+    """``cls(**values)`` for a config dataclass, refusing keys it does not have."""
     known = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - known)
     if unknown:
@@ -124,7 +125,7 @@ class Config:
                 f"config: unknown section(s) {unknown}; known: {sorted(cls._SECTIONS)}"
             )
         sections = {
-            name: _from_dict(kind, values.get(name, {}), name)
+            name: dataclass_from_dict(kind, values.get(name, {}), name)
             for name, kind in cls._SECTIONS.items()
         }
         return cls(**sections)

@@ -12,8 +12,8 @@ the human**, world axes, N, is
 
 with ``h`` the logistic sigmoid and ``s`` the friction-direction source: the contact point's
 acceleration ``p̈`` for the static scene, ``−(a − g)`` of the object for a moving object (the
-paper's two cases; :func:`scene_friction_source`, :func:`object_friction_source`). Every norm
-that divides is regularised, ``‖v‖ → sqrt(‖v‖² + ε²)``, so zero velocity, zero acceleration or a
+paper's two cases, formed in :mod:`forcelabel.contact_geometry`, the object's with
+:func:`object_friction_source`). Every norm that divides is regularised, ``‖v‖ → sqrt(‖v‖² + ε²)``, so zero velocity, zero acceleration or a
 point exactly on the surface give finite values; the friction source's ε is larger (see
 :class:`ContactLawConfig`), so a direction is only taken from an acceleration above noise.
 
@@ -101,11 +101,9 @@ class ContactLawConfig:
     @classmethod
     def from_dict(cls, values: dict) -> ContactLawConfig:
         """Build from a mapping (e.g. a TOML table); unknown keys are an error."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"contact law: unknown setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**values)
+        from forcelabel.config import dataclass_from_dict
+
+        return dataclass_from_dict(cls, values, "contact_law")
 
 
 def _sigmoid(x):
@@ -199,11 +197,6 @@ def evaluate(
     ]
     force, normal_force = contact_force_function(cfg).map(count)(*columns)
     return np.asarray(force).T.reshape(*shape, 3), np.asarray(normal_force).reshape(shape)
-
-
-def scene_friction_source(point_acc_W: np.ndarray) -> np.ndarray:
-    """Static-friction source for the static scene: the contact point's acceleration p̈ (W)."""
-    return np.asarray(point_acc_W, dtype=float)
 
 
 def object_friction_source(object_acc_W: np.ndarray, gravity_W: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from forcelabel.contact_geometry import (
     scene_contact_inputs,
 )
 from forcelabel.contact_law import evaluate
-from forcelabel.dynamics import JOINTS, body_dynamics
+from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force
 from forcelabel.kinematics import body_trajectory, object_trajectory
 from forcelabel.object_model import build_object, contact_wrench_W, object_dynamics
 from forcelabel.solve import ProblemData, SolveResult, solve_coefficients
@@ -179,14 +179,14 @@ def _assemble(seq, cfg: Config, st: _Stages, result: SolveResult, wall_s: float)
     Cs = len(st.scene_in.names)
     A = result.coeff[:, :Cs]
     lambda_s, normal_s = _forces(cfg, st.scene_in, A)
-    generalized = np.einsum("tcik,tci->tk", st.scene_in.jacobian, lambda_s)
+    generalized = generalized_force(st.scene_in.jacobian, lambda_s)
     arrays = {}
     normals = [normal_s]
     if st.hand_in is not None:
         Co = len(st.hand_in.names)
         B = result.coeff[:, Cs : Cs + Co]
         lambda_o, normal_o = _forces(cfg, st.hand_in, B)
-        generalized = generalized + np.einsum("tcik,tci->tk", st.hand_in.jacobian, lambda_o)
+        generalized = generalized + generalized_force(st.hand_in.jacobian, lambda_o)
         A_obj = result.coeff[:, Cs + Co :]
         lambda_obj_s, normal_obj_s = _forces(cfg, st.obj_scene_in, A_obj)
         origin = st.obj_dyn.origin_W
