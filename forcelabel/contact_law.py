@@ -13,8 +13,9 @@ the human**, world axes, N, is
 with ``h`` the logistic sigmoid and ``s`` the friction-direction source: the contact point's
 acceleration ``p̈`` for the static scene, ``−(a − g)`` of the object for a moving object (the
 paper's two cases, formed in :mod:`forcelabel.contact_geometry`, the object's with
-:func:`object_friction_source`). Every norm that divides is regularised, ``‖v‖ → sqrt(‖v‖² + ε²)``, so zero velocity, zero acceleration or a
-point exactly on the surface give finite values; the friction source's ε is larger (see
+:func:`object_friction_source`). Every norm that divides is regularised,
+``‖v‖ → sqrt(‖v‖² + ε²)``, so zero velocity, zero acceleration or a point exactly on the
+surface give finite values; the friction source's ε is larger (see
 :class:`ContactLawConfig`), so a direction is only taken from an acceleration above noise.
 
 One deliberate difference from the paper's text: it writes ``‖p̃‖`` in the first gate and
