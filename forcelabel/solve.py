@@ -124,21 +124,26 @@ class ProblemData:
             self.tau_id[start:stop],
             self.obj_wrench[start:stop],
             self.lever_obj_m[start:stop].reshape(n, -1),
+            np.tile([self.weight_N, self.obj_weight_N], (n, 1)),
         ]
         return np.concatenate(cols, axis=1).T
 
 
 def _param_sizes(shape: WindowShape) -> list[int]:
     C, H, Co = shape.num_points, shape.num_human, shape.num_hand + shape.num_obj_scene
-    return [C * GEOMETRY_WIDTH, H * 3, (3 * H) ** 2, 3 * H, 75, 6, Co * 3]
+    return [C * GEOMETRY_WIDTH, H * 3, (3 * H) ** 2, 3 * H, 75, 6, Co * 3, 2]
 
 
 def _priors(cfg: SolverConfig) -> np.ndarray:
     return np.array([cfg.kappa_prior, cfg.delta_prior, cfg.rho_prior, cfg.mu_prior])
 
 
-def _frame_functions(shape: WindowShape, cfg: Config, weight_N: float, obj_weight_N: float):
-    """SX functions of one frame: cost and constraints, from (variables, parameters)."""
+def _frame_functions(shape: WindowShape, cfg: Config):
+    """SX functions of one frame: cost and constraints, from (variables, parameters).
+
+    The body and object weights are parameters too, so one solver serves every person and
+    object of the same point counts.
+    """
     C, Cs, H = shape.num_points, shape.num_scene, shape.num_human
     s = cfg.solver
     prior = ca.DM(_priors(s))
@@ -147,9 +152,10 @@ def _frame_functions(shape: WindowShape, cfg: Config, weight_N: float, obj_weigh
     ell = ca.SX.sym("ell", C * 3)  # forces / W
     p = ca.SX.sym("p", sum(_param_sizes(shape)))
     offsets = np.cumsum([0, *_param_sizes(shape)])
-    geo, lever, joint_Q, joint_q, tau_id, obj_wrench, lever_obj = (
-        p[int(offsets[i]) : int(offsets[i + 1])] for i in range(7)
+    geo, lever, joint_Q, joint_q, tau_id, obj_wrench, lever_obj, weights = (
+        p[int(offsets[i]) : int(offsets[i + 1])] for i in range(8)
     )
+    weight_N, obj_weight_N = weights[0], weights[1]
     X = ca.reshape(x, 4, C)  # column c: point c
     L = ca.reshape(ell, 3, C) * weight_N  # forces, N
     G = ca.reshape(geo, GEOMETRY_WIDTH, C)
@@ -200,14 +206,12 @@ class WindowSolver:
 
 
 @lru_cache(maxsize=8)
-def build_window_solver(
-    shape: WindowShape, cfg_json: str, weight_N: float, obj_weight_N: float
-) -> WindowSolver:
-    """Build (once per shape, config and weights) the window NLP and its IPOPT solver."""
+def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
+    """Build (once per shape and config) the window NLP and its IPOPT solver."""
     cfg = Config.from_dict(json.loads(cfg_json))
     start = time.perf_counter()
     W, C = shape.num_frames, shape.num_points
-    cost_fn, g_fn = _frame_functions(shape, cfg, weight_N, obj_weight_N)
+    cost_fn, g_fn = _frame_functions(shape, cfg)
     nx, nl = 4 * C, 3 * C
     V = ca.MX.sym("V", nx + nl, W)
     P = ca.MX.sym("P", cost_fn.size1_in(2), W)
@@ -278,12 +282,7 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     W = min(cfg.solver.window_frames, T)
     shape = data.window_shape(W)
     C = shape.num_points
-    built = build_window_solver(
-        shape,
-        json.dumps(cfg.to_dict(), sort_keys=True),
-        float(data.weight_N),
-        float(data.obj_weight_N),
-    )
+    built = build_window_solver(shape, json.dumps(cfg.to_dict(), sort_keys=True))
     nvf = built.num_vars_frame
     start_time = time.perf_counter()
     prior_frame = np.concatenate([np.ones(4 * C), np.zeros(3 * C)])

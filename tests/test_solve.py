@@ -117,3 +117,20 @@ def test_cli_solve_bad_input_exit_2(tmp_path, capsys):
     path = write_npz(tmp_path / "nofps_seq.npz", arrays)
     assert main(["solve", str(path)]) == EXIT_BAD_INPUT
     assert "'fps'" in capsys.readouterr().err
+
+
+def test_one_built_solver_serves_bodies_of_any_mass():
+    """Weights are parameters: a lighter person with the same point counts reuses the solver."""
+    from forcelabel.sequence import validate_sequence
+    from forcelabel.solve import build_window_solver
+    from pipelines.synthetic import standing_motion
+
+    arrays = standing_motion(20)
+    label_sequence(validate_sequence(arrays, "heavy"), CFG)
+    before = build_window_solver.cache_info()
+    arrays["body_mass"] = np.array(55.0)
+    light = label_sequence(validate_sequence(arrays, "light"), CFG)
+    after = build_window_solver.cache_info()
+    assert after.misses == before.misses and after.hits > before.hits
+    total = light.arrays["lambda_s"].sum(axis=1)[:, 2]
+    np.testing.assert_allclose(total, 55.0 * G, rtol=1e-3)
