@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet torch==2.13.0
 	touch $(STAMP)
 
 test: $(STAMP)
@@ -28,13 +29,14 @@ bench: $(STAMP)
 OUT ?= out
 SCENARIOS ?= abcd
 
-# Until the dataset pipeline (#5) lands, `make label` labels one synthetic sample sequence
-# (standing, arms swinging) with `forcelabel solve` and exports its body to MuJoCo.
+DATASET ?= sample
+DATA_ROOT ?=
+JOBS ?= 2
+
+# Label a dataset into $(OUT)/$(DATASET) (dataset.h5, shards/, manifest.json; resumable: run
+# it again to finish or update). DATASET: sample, omomo, trumans or module:function.
 label: $(STAMP)
-	$(PY) -m pipelines.synthetic $(OUT)/sample/standing_seq.npz --frames 150 --standing
-	$(VENV)/bin/forcelabel solve $(OUT)/sample/standing_seq.npz -o $(OUT)/sample/standing_labels.npz
-	$(VENV)/bin/forcelabel mjcf $(OUT)/sample/standing_seq.npz -o $(OUT)/sample/standing_body.xml
-	@echo "output: $(OUT)/sample/ (labels: standing_labels.npz; datasets arrive with issue #5)"
+	$(VENV)/bin/forcelabel label --dataset $(DATASET) $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) --out $(OUT)/$(DATASET) --jobs $(JOBS)
 
 clean-venv:
 	rm -rf $(VENV)

@@ -6,6 +6,13 @@ sequence of the same shape costs) and included. Baseline, measured in the same r
 straightforward formulation — all 75 Euler–Lagrange rows as residuals, all ``τ`` as
 variables, the contact law substituted, constants embedded, one NLP for the whole sequence —
 on the first ``BASELINE_FRAMES`` frames (it does not scale to 300 in a benchmark's time).
+
+Two sequences: a synthetic person standing (18 scene points), and — the issue's case — a
+simulated 4 kg box lift (``pipelines.simulate`` scenario c, MuJoCo, dev extra): ground plus a
+hand-held object, 18 scene + 12 hand + 8 object-hull points. For the box lift the time without
+the build is the end-to-end time minus the build the labeller reports (labelling it twice
+would double a minutes-long benchmark); its baseline is the straightforward NLP on the same
+sequence's scene points only (it has no object equations, so the ratio understates ours).
 """
 
 from __future__ import annotations
@@ -70,6 +77,43 @@ def _straightforward_fps(seq, cfg: Config, num_frames: int) -> float:
     return num_frames / (time.perf_counter() - start)
 
 
+def _box_lift(cfg: Config, quick: bool) -> list[dict]:
+    try:
+        from pipelines.simulate import simulate
+    except ImportError:  # mujoco (dev extra) missing
+        return []
+    num_frames = 90 if quick else 300
+    with tempfile.TemporaryDirectory() as tmp:
+        sim = simulate("c", num_frames / 30.0, out_dir=Path(tmp))
+        start = time.perf_counter()
+        seq = read_sequence(sim["paths"]["seq"])
+        labels = label_sequence(seq, cfg)
+        labels.save(Path(tmp) / "labels.npz")
+        wall = time.perf_counter() - start
+    T = seq.num_frames
+    points = sum(len(labels.arrays[k]) for k in ("names_s", "names_o", "names_obj_s"))
+    build = labels.meta["solver"]["build_s"]
+    baseline = _straightforward_fps(seq, cfg, 5 if quick else BASELINE_FRAMES)
+    fps = T / (wall - build)
+    return [
+        {
+            "name": f"label box lift {T} frames, {points} points, built",
+            "value": fps,
+            "unit": "frames/s/core",
+            "baseline": f"straightforward NLP, scene points ({BASELINE_FRAMES} frames)",
+            "baseline_value": baseline,
+            "ratio_vs_baseline": fps / baseline,
+            "target": f">= {TARGET_FPS:.0f} frames/s/core",
+            "met": fps >= TARGET_FPS,
+        },
+        {
+            "name": f"label box lift {T} frames incl. solver build",
+            "value": T / wall,
+            "unit": "frames/s/core",
+        },
+    ]
+
+
 def run(quick: bool = False) -> list[dict]:
     num_frames = 90 if quick else 300
     cfg = Config()
@@ -91,7 +135,7 @@ def run(quick: bool = False) -> list[dict]:
     fps = num_frames / warm
     return [
         {
-            "name": f"label {num_frames} frames, 18 points, solver built",
+            "name": f"label standing {num_frames} frames, 18 points, built",
             "value": fps,
             "unit": "frames/s/core",
             "baseline": f"straightforward NLP ({BASELINE_FRAMES} frames)",
@@ -101,8 +145,9 @@ def run(quick: bool = False) -> list[dict]:
             "met": fps >= TARGET_FPS,
         },
         {
-            "name": f"label {num_frames} frames incl. solver build",
+            "name": f"label standing {num_frames} frames incl. build",
             "value": num_frames / cold,
             "unit": "frames/s/core",
         },
+        *_box_lift(cfg, quick),
     ]

@@ -19,9 +19,25 @@ from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks import bench_dynamics, bench_geometry, bench_solve, bench_voxels  # noqa: E402
+from benchmarks import (  # noqa: E402
+    bench_dynamics,
+    bench_geometry,
+    bench_label,
+    bench_label_store,
+    bench_loader,
+    bench_solve,
+    bench_voxels,
+)
 
-BENCHMARKS = [bench_dynamics, bench_geometry, bench_voxels, bench_solve]
+BENCHMARKS = [
+    bench_dynamics,
+    bench_geometry,
+    bench_voxels,
+    bench_solve,
+    bench_label_store,
+    bench_loader,
+    bench_label,
+]
 
 
 def main() -> int:

@@ -11,10 +11,18 @@ import re
 from importlib import resources
 from typing import Any
 
-__all__ = ["SEQ_NPZ_VERSION", "SchemaNotFoundError", "available_versions", "load_schema"]
+__all__ = [
+    "LABELS_H5_VERSION",
+    "SEQ_NPZ_VERSION",
+    "SchemaNotFoundError",
+    "available_versions",
+    "load_schema",
+]
 
 #: The ``seq.npz`` schema version this code writes and reads by default.
 SEQ_NPZ_VERSION = 1
+#: The label store (``labels_h5``) schema version this code writes.
+LABELS_H5_VERSION = 1
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 _VERSION_RE = re.compile(r"^v([1-9][0-9]*)\.json$")

@@ -2,9 +2,12 @@
 
 Subcommands: ``solve`` (label one sequence: contact coefficients, forces, torques, and a
 quality summary), ``check`` (read and validate a ``seq.npz``, build its body, run kinematics
-and inverse dynamics, print a summary) and ``mjcf`` (export the sequence's body to MuJoCo).
-Exit codes: 0 success; 1 the labels were written but the solve did not converge (they are
-marked so in ``meta``); 2 bad input (the message names the file, the key and the problem).
+and inverse dynamics, print a summary), ``mjcf`` (export the sequence's body to MuJoCo) and
+``label`` (a whole dataset into an HDF5 store, resumable: :mod:`forcelabel.batch`; its exit
+codes are in its help), and ``plot``, ``render``, ``report`` (the views:
+:mod:`forcelabel.views_cli`). Exit codes: 0 success; 1 the labels were written but the solve did not
+converge (they are marked so in ``meta``); 2 bad input (the message names the file, the key
+and the problem).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 
 from forcelabel import __version__
 from forcelabel.errors import ForceLabelError
+from forcelabel.views_cli import add_view_commands
 
 EXIT_NOT_CONVERGED = 1
 EXIT_BAD_INPUT = 2
@@ -96,13 +100,21 @@ def cmd_solve(args) -> int:
         law = cfg.contact_law.to_dict() | {"model": args.contact_model}
         cfg = Config.from_dict(cfg.to_dict() | {"contact_law": law})
     out = args.output or args.seq.with_name(args.seq.stem + "_labels.npz")
-    if out.suffix != ".npz":
-        raise ValueError(
-            f"{out}: only .npz output exists yet (HDF5 arrives with the dataset schema)"
-        )
+    if out.suffix not in (".npz", ".h5"):
+        raise ValueError(f"{out}: the output must be .npz or .h5 (a one-sequence label shard)")
     seq = read_sequence(args.seq)
     labels = label_sequence(seq, cfg, body_model_file=args.body_model)
-    labels.save(out)
+    if out.suffix == ".h5":
+        from forcelabel.label_store import write_shard
+
+        obj = seq.obj
+        info = {
+            "object_mass_kg": None if obj is None else obj.mass_kg,
+            "object_mass_source": None if obj is None else "seq.npz obj_mass",
+        }
+        write_shard(out, [(seq.seq_name, labels, seq, info)])
+    else:
+        labels.save(out)
     q = labels.quality
     print(
         f"{seq.source}: {q['frames']} frames in {q['wall_s']:.1f} s "
@@ -147,6 +159,48 @@ def cmd_mjcf(args) -> int:
     return 0
 
 
+EXIT_SOME_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def cmd_label(args) -> int:
+    from forcelabel.batch import run_dataset
+    from forcelabel.config import Config
+
+    if args.dataset in ("omomo", "trumans") and args.data_root is None:
+        raise ValueError(f"--dataset {args.dataset} needs --data-root (the release's folder)")
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    backend = args.backend or ("dask" if args.scheduler else "loky")
+    cfg = Config.from_toml(args.config) if args.config else Config()
+    try:
+        report = run_dataset(
+            args.dataset,
+            args.out,
+            data_root=args.data_root,
+            config=cfg,
+            jobs=args.jobs,
+            backend=backend,
+            scheduler=args.scheduler,
+            split=args.split,
+            only=args.only,
+            limit=args.limit,
+            masses=args.masses,
+            timeout_s=args.timeout if args.timeout > 0 else None,
+            progress=None if args.quiet else sys.stderr,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"forcelabel: interrupted; {args.out / 'manifest.json'} records what is done: "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    for line in report.lines():
+        print(line)
+    return EXIT_SOME_FAILED if report.failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="forcelabel", description="Physically consistent force labels for motion capture."
@@ -168,7 +222,61 @@ def build_parser() -> argparse.ArgumentParser:
     _add_body_args(mjcf)
     mjcf.add_argument("-o", "--output", type=Path, default=None, help="output .xml")
     mjcf.set_defaults(func=cmd_mjcf)
+    _add_label_parser(sub)
+    add_view_commands(sub)  # plot, render, report
     return parser
+
+
+def _add_label_parser(sub) -> None:
+    from forcelabel.batch import DEFAULT_TIMEOUT_S
+
+    label = sub.add_parser(
+        "label",
+        help="label a whole dataset into an HDF5 store (parallel, resumable)",
+        description="Label every sequence of a dataset: one shard per sequence under "
+        "OUT/shards, OUT/dataset.h5 joining them, OUT/manifest.json recording each sequence's "
+        "state (a rerun skips what is done with the same inputs and configuration). Exit "
+        "codes: 0 every sequence done; 1 some failed (see the manifest); 2 cannot run.",
+    )
+    label.add_argument(
+        "--dataset",
+        required=True,
+        help="omomo, trumans, sample, or a custom adapter: 'module:function' or 'module' "
+        "(its iter_sequences), importable from here",
+    )
+    label.add_argument("--data-root", type=Path, default=None, help="the dataset's folder")
+    label.add_argument("--out", type=Path, required=True, help="output folder")
+    label.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="sequences labelled at once (loky: processes, default 1; dask without "
+        "--scheduler: LocalCluster workers; with it: every worker thread, --jobs unused)",
+    )
+    label.add_argument(
+        "--backend",
+        choices=("loky", "dask"),
+        default=None,
+        help="default loky (dask with --scheduler)",
+    )
+    label.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)"
+    )
+    label.add_argument("--config", type=Path, default=None, help="TOML configuration")
+    label.add_argument("--split", default=None, help="the adapter's split (train, test, ...)")
+    label.add_argument("--only", nargs="+", metavar="NAME", default=None, help="these sequences")
+    label.add_argument("--limit", type=int, default=None, help="at most N sequences")
+    label.add_argument("--masses", type=Path, default=None, help="object mass override (TOML)")
+    label.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT_S,
+        metavar="S",
+        help=f"per-sequence time limit, s, first solver build included (default "
+        f"{DEFAULT_TIMEOUT_S:g}; 0: none)",
+    )
+    label.add_argument("--quiet", action="store_true", help="no progress bar")
+    label.set_defaults(func=cmd_label)
 
 
 def main(argv: list[str] | None = None) -> int:

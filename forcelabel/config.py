@@ -53,7 +53,11 @@ class SolverConfig:
     w_root_force : weight of the root residual force (normalised by body weight).
     w_root_torque : weight of the root residual torque (by body weight × 1 m).
     w_object : weight of the object's Newton–Euler residual (by the object's weight).
-    w_joint_torque : weight of the joint torques' size (by body weight × 1 m).
+    w_joint_torque : weight of the joint torques' size (by body weight × 1 m). It alone
+        decides how a load is shared between two contacts (a squeeze between the hands costs
+        nothing else). Measured (``pipelines/validate.py``; joint-torque RMSE against the
+        truth, N·m, box lift (c) 3 s / squat (a) 5.5 s): 1e-4 → 65 / 2.7; 1e-3 → 22.5 / 2.4;
+        1e-2 → 4.9 / 1.9 but two of the squat's four windows stop at ``max_iter``.
     w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
     w_prior : weight of the coefficients' distance from their priors (coefficients / priors).
         The residual weights must dominate: measured on a simulated squat, root weights 1
@@ -74,7 +78,7 @@ class SolverConfig:
     w_root_force: float = 1e3
     w_root_torque: float = 1e3
     w_object: float = 1e3
-    w_joint_torque: float = 1e-4
+    w_joint_torque: float = 1e-3
     w_smooth: float = 1e-3
     w_prior: float = 1e-5
     kappa_prior: float = 2.0e4

@@ -37,6 +37,8 @@ class ContactInputs:
     friction_source : (T, C, 3) m/s², the static-friction direction source ``s``.
     jacobian : (T, C, 3, 75) label-layout point Jacobians (``Jᵀ f`` = generalized force);
         None for points fixed on the object (their forces do not act on the human).
+    group : contact group for the law: ``"scene"``, ``"hand"`` or ``"object_scene"``
+        (:data:`forcelabel.contact_law.CONTACT_GROUPS`).
     """
 
     names: tuple[str, ...]
@@ -48,20 +50,29 @@ class ContactInputs:
     v_rel_mps: np.ndarray
     friction_source: np.ndarray
     jacobian: np.ndarray | None
+    group: str = "scene"
 
     def forces(self, cfg: ContactLawConfig, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forces on the human (T, C, 3) N and signed normal components (T, C) N for
         coefficients ``coeff`` (T, C, 4) ``(κ, δ, ρ, μ)``."""
-        return evaluate(cfg, coeff, self.p_rel_m, self.normal, self.v_rel_mps, self.friction_source)
+        return evaluate(
+            cfg,
+            coeff,
+            self.p_rel_m,
+            self.normal,
+            self.v_rel_mps,
+            self.friction_source,
+            self.group,
+        )
 
 
-def _inputs(body, dyn, points: ContactPoints, surface, source_fn) -> ContactInputs:
+def _inputs(body, dyn, points: ContactPoints, surface, source_fn, group) -> ContactInputs:
     p, p_dot, p_ddot = point_motion(body, dyn, points.joint, points.offset_m)
     _, jac = point_jacobians(body, dyn, points.joint, points.offset_m)
-    return _against(points.names, p, p_dot, p_ddot, surface, source_fn, jac)
+    return _against(points.names, p, p_dot, p_ddot, surface, source_fn, jac, group)
 
 
-def _against(names, p, p_dot, p_ddot, surface, source_fn, jac) -> ContactInputs:
+def _against(names, p, p_dot, p_ddot, surface, source_fn, jac, group) -> ContactInputs:
     hit = surface.query(p)
     return ContactInputs(
         names=tuple(names),
@@ -73,12 +84,15 @@ def _against(names, p, p_dot, p_ddot, surface, source_fn, jac) -> ContactInputs:
         v_rel_mps=p_dot - hit.v_W,
         friction_source=source_fn(p_ddot, hit),
         jacobian=jac,
+        group=group,
     )
 
 
 def scene_contact_inputs(body: Body, dyn: BodyDynamics, scene) -> ContactInputs:
     """Inputs for the human–scene points against a static ``Scene`` (or any static surface)."""
-    return _inputs(body, dyn, body.scene_points, scene, lambda p_ddot, hit: p_ddot - hit.a_W)
+    return _inputs(
+        body, dyn, body.scene_points, scene, lambda p_ddot, hit: p_ddot - hit.a_W, "scene"
+    )
 
 
 def hand_contact_inputs(
@@ -99,6 +113,7 @@ def hand_contact_inputs(
         body.hand_points,
         moving_mesh,
         lambda p_ddot, hit: np.broadcast_to(source, p_ddot.shape).copy(),
+        "hand",
     )
 
 
@@ -110,4 +125,6 @@ def object_scene_inputs(obj_dyn, points_O_m: np.ndarray, scene) -> ContactInputs
 
     p, p_dot, p_ddot = material_point_motion(obj_dyn, points_O_m)
     names = [f"object{i}" for i in range(len(points_O_m))]
-    return _against(names, p, p_dot, p_ddot, scene, lambda acc, hit: acc - hit.a_W, None)
+    return _against(
+        names, p, p_dot, p_ddot, scene, lambda acc, hit: acc - hit.a_W, None, "object_scene"
+    )

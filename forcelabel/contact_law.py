@@ -7,8 +7,8 @@ the human**, world axes, N, is
 
     λ = h(−α (d − d0)) · h(β (d + d1)) · (f⊥ + f_s + f_k)
     f⊥  = k n,                k = −κ (d − d0) − δ ṗ̃ᵀn
-    f_s = h(−γ (‖ṗ̃‖ − v0)) · ρ · |‖p̃∥‖ − d0| · d∥,       d∥ = s∥ / ‖s∥‖
-    f_k = −μ ‖f⊥‖ · ṗ̃∥ / ‖ṗ̃∥‖
+    f_s = h_s · ρ · |‖p̃∥‖ − d0| · d∥,       d∥ = s∥ / ‖s∥‖
+    f_k = −(1 − h_s) · μ ‖f⊥‖ · ṗ̃∥ / ‖ṗ̃∥‖,       h_s = h(−γ (‖ṗ̃‖ − v0))
 
 with ``h`` the logistic sigmoid and ``s`` the friction-direction source: the contact point's
 acceleration ``p̈`` for the static scene, ``−(a − g)`` of the object for a moving object (the
@@ -18,7 +18,19 @@ paper's two cases, formed in :mod:`forcelabel.contact_geometry`, the object's wi
 surface give finite values; the friction source's ε is larger (see
 :class:`ContactLawConfig`), so a direction is only taken from an acceleration above noise.
 
-One deliberate difference from the paper's text: it writes ``‖p̃‖`` in the first gate and
+Two deliberate differences from the paper's text. First, kinetic friction acts only while the
+point slides: the factor ``1 − h_s`` (the complement of the static-friction fade) is ours. The
+paper applies ``f_k`` at every speed, but below ``v0`` its direction ``ṗ̃∥/‖ṗ̃∥‖`` is the
+direction of the capture noise at full magnitude ``μ ‖f⊥‖``; measured on a simulated box lift
+(hands welded to the box, ``pipelines/simulate.py`` scenario c), the solve then balanced noise
+with kinetic friction of kilonewtons between the hands, 13 kN of squeeze and every window at
+IPOPT's iteration limit; gated, 19 iterations and the squeeze at the spring priors. On the
+human–scene points the paper's form measured better (a simulated squat: median root residual
+0.05 % of body weight ungated, 0.23 % gated: a planted foot's horizontal force needs it), so
+by default only the hand–object contacts are gated (``kinetic_gate``): an object sliding on the
+floor needs kinetic friction at any speed (a box pushed at ≤ 9 cm/s, scenario d).
+
+Second: it writes ``‖p̃‖`` in the first gate and
 ``‖p̃⊥‖`` in the spring. For a point outside the surface (d ≥ 0) and its exact nearest point,
 ``p̃ = d n``, so both equal ``d`` and nothing changes. Inside (d < 0) the unsigned forms would
 close the contact at a penetration of ``d0`` and make the spring pull the point further in; the
@@ -45,6 +57,10 @@ import casadi as ca
 import numpy as np
 
 CONTACT_MODELS = ("interphys", "physpt")
+KINETIC_GATES = ("hand", "all", "none")
+CONTACT_GROUPS = ("scene", "hand", "object_scene")
+"""Which pair a point belongs to: human–scene, hand–object, or object–scene (points fixed on
+the object, touching the static scene)."""
 
 INPUT_NAMES = ("coeff", "p_rel_m", "normal", "v_rel_mps", "friction_source")
 """Inputs of the law, one column per point: (4,), (3,), (3,), (3,), (3,)."""
@@ -70,6 +86,9 @@ class ContactLawConfig:
     v0_mps : sliding speed at which static friction is half faded, m/s.
     eps : regulariser of every norm that divides (units of the vector: m, m/s or m/s²),
         except the friction source's.
+    kinetic_gate : which contacts gate kinetic friction by ``1 − h_s`` (ours, see the module
+        docstring): ``"hand"`` (hand–object contacts only; default), ``"all"``, or ``"none"``
+        (the paper's form everywhere).
     eps_source : regulariser of ``‖s∥‖`` in ``d∥ = s∥ / ‖s∥‖``, m/s². Below it the static
         friction fades in proportion (``d∥ ≈ s∥ / eps_source``): a planted foot's acceleration
         is mocap noise, and a direction taken from noise would make the solve chase it.
@@ -84,8 +103,14 @@ class ContactLawConfig:
     v0_mps: float = 0.05
     eps: float = 1e-4
     eps_source: float = 0.05
+    kinetic_gate: str = "hand"
 
     def __post_init__(self) -> None:
+        if self.kinetic_gate not in KINETIC_GATES:
+            raise ValueError(
+                f"contact law: kinetic_gate must be one of {KINETIC_GATES}, "
+                f"got {self.kinetic_gate!r}"
+            )
         if self.model not in CONTACT_MODELS:
             raise ValueError(f"contact model must be one of {CONTACT_MODELS}, got {self.model!r}")
         for name in ("alpha_per_m", "beta_per_m", "gamma_s_per_m", "eps", "eps_source"):
@@ -94,6 +119,12 @@ class ContactLawConfig:
         for name in ("d0_m", "d1_m", "v0_mps"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
+
+    def gates_kinetic(self, group: str) -> bool:
+        """Whether kinetic friction is gated by sliding for points of ``group``."""
+        if group not in CONTACT_GROUPS:
+            raise ValueError(f"contact group must be one of {CONTACT_GROUPS}, got {group!r}")
+        return self.kinetic_gate == "all" or (self.kinetic_gate == "hand" and group == "hand")
 
     def to_dict(self) -> dict:
         """Plain JSON-ready values (written into every output)."""
@@ -115,7 +146,7 @@ def _norm(v, eps: float):
     return ca.sqrt(ca.sumsqr(v) + eps**2)
 
 
-def _interphys(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
+def _interphys(cfg: ContactLawConfig, gated: bool, coeff, p_rel, n, v_rel, s):
     kappa, delta, rho, mu = coeff[0], coeff[1], coeff[2], coeff[3]
     d = ca.dot(p_rel, n)
     p_par = p_rel - d * n
@@ -128,12 +159,13 @@ def _interphys(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
     stick = _sigmoid(-cfg.gamma_s_per_m * (_norm(v_rel, cfg.eps) - cfg.v0_mps))
     direction = s_par / _norm(s_par, cfg.eps_source)
     f_static = stick * rho * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * direction
-    f_kinetic = -mu * _norm(k, cfg.eps) * v_par / _norm(v_par, cfg.eps)
+    slide = (1.0 - stick) if gated else 1.0
+    f_kinetic = -slide * mu * _norm(k, cfg.eps) * v_par / _norm(v_par, cfg.eps)
     return gate * (f_normal + f_static + f_kinetic), gate * k
 
 
-def _physpt(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
-    del n, s  # fixed upward normal; no friction law
+def _physpt(cfg: ContactLawConfig, gated: bool, coeff, p_rel, n, v_rel, s):
+    del n, s, gated  # fixed upward normal; no friction law
     kappa, delta, rho, mu = coeff[0], coeff[1], coeff[2], coeff[3]
     e_z = ca.DM([0.0, 0.0, 1.0])
     z = p_rel[2]
@@ -145,8 +177,11 @@ def _physpt(cfg: ContactLawConfig, coeff, p_rel, n, v_rel, s):
 
 
 @lru_cache(maxsize=16)
-def contact_force_function(cfg: ContactLawConfig = ContactLawConfig()) -> ca.Function:
-    """The law as a named CasADi ``Function`` of one point (see :data:`INPUT_NAMES`).
+def contact_force_function(
+    cfg: ContactLawConfig = ContactLawConfig(), group: str = "scene"
+) -> ca.Function:
+    """The law as a named CasADi ``Function`` of one point (see :data:`INPUT_NAMES`) of
+    contact ``group`` (:data:`CONTACT_GROUPS`).
 
     Use it symbolically inside a solver, or numerically with ``.map(N)`` on arrays with one
     point per column (:func:`evaluate` does that).
@@ -157,7 +192,7 @@ def contact_force_function(cfg: ContactLawConfig = ContactLawConfig()) -> ca.Fun
     v_rel = ca.SX.sym("v_rel_mps", 3)
     s = ca.SX.sym("friction_source", 3)
     law = _interphys if cfg.model == "interphys" else _physpt
-    force, normal_force = law(cfg, coeff, p_rel, n, v_rel, s)
+    force, normal_force = law(cfg, cfg.gates_kinetic(group), coeff, p_rel, n, v_rel, s)
     return ca.Function(
         "contact_force",
         [coeff, p_rel, n, v_rel, s],
@@ -174,8 +209,10 @@ def evaluate(
     normal: np.ndarray,
     v_rel_mps: np.ndarray,
     friction_source: np.ndarray,
+    group: str = "scene",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Numeric forces for points of any leading shape ``S`` (e.g. (T, C)).
+    """Numeric forces for points of any leading shape ``S`` (e.g. (T, C)) of one contact
+    ``group`` (:data:`CONTACT_GROUPS`).
 
     Parameters
     ----------
@@ -196,7 +233,7 @@ def evaluate(
         np.asarray(a, dtype=float).reshape(count, -1).T
         for a in (coeff, p_rel_m, normal, v_rel_mps, friction_source)
     ]
-    force, normal_force = contact_force_function(cfg).map(count)(*columns)
+    force, normal_force = contact_force_function(cfg, group).map(count)(*columns)
     return np.asarray(force).T.reshape(*shape, 3), np.asarray(normal_force).reshape(shape)
 
 

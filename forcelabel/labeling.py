@@ -24,7 +24,6 @@ from forcelabel.contact_geometry import (
     object_scene_inputs,
     scene_contact_inputs,
 )
-from forcelabel.contact_law import evaluate
 from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force
 from forcelabel.kinematics import body_trajectory, object_trajectory
 from forcelabel.object_model import build_object, contact_wrench_W, object_dynamics
@@ -164,14 +163,7 @@ def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
 
 
 def _forces(cfg: Config, inputs: ContactInputs, coeff: np.ndarray):
-    return evaluate(
-        cfg.contact_law,
-        coeff,
-        inputs.p_rel_m,
-        inputs.normal,
-        inputs.v_rel_mps,
-        inputs.friction_source,
-    )
+    return inputs.forces(cfg.contact_law, coeff)
 
 
 def _assemble(seq, cfg: Config, st: _Stages, result: SolveResult, wall_s: float) -> Labels:

@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from forcelabel.config import Config, SolverConfig
-from forcelabel.contact_law import contact_force_function
+from forcelabel.contact_law import CONTACT_GROUPS, contact_force_function
 
 GEOMETRY_WIDTH = 12
 """Law inputs per point and frame: p_rel (3), normal (3), v_rel (3), friction source (3)."""
@@ -147,7 +147,6 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     C, Cs, H = shape.num_points, shape.num_scene, shape.num_human
     s = cfg.solver
     prior = ca.DM(_priors(s))
-    law = contact_force_function(cfg.contact_law)
     x = ca.SX.sym("x", C * 4)  # scaled coefficients
     ell = ca.SX.sym("ell", C * 3)  # forces / W
     p = ca.SX.sym("p", sum(_param_sizes(shape)))
@@ -161,7 +160,16 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     G = ca.reshape(geo, GEOMETRY_WIDTH, C)
     lev = ca.reshape(lever, 3, H)
     coeff = X * ca.repmat(prior, 1, C)
-    force, normal = law.map(C)(coeff, G[0:3, :], G[3:6, :], G[6:9, :], G[9:12, :])
+    # One law per contact group, in the order of the points: human–scene, hand, object–scene.
+    inputs = [coeff, G[0:3, :], G[3:6, :], G[6:9, :], G[9:12, :]]
+    forces, normals = [], []
+    for group, (lo, hi) in zip(CONTACT_GROUPS, ((0, Cs), (Cs, H), (H, C))):
+        if hi > lo:
+            law = contact_force_function(cfg.contact_law, group).map(hi - lo)
+            f, n = law(*(a[:, lo:hi] for a in inputs))
+            forces.append(f)
+            normals.append(n)
+    force, normal = ca.horzcat(*forces), ca.horzcat(*normals)
     g_law = ca.vec(L - force) / weight_N
     g_normal = ca.vec(normal)  # >= -ADHESION_LIMIT_N
     L_h = L[:, :H]  # forces on the human

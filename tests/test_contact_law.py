@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -31,7 +33,7 @@ def force(
     )
 
 
-def reference_interphys(cfg, coeff, p_rel, n, v_rel, s):
+def reference_interphys(cfg, coeff, p_rel, n, v_rel, s, gated=False):
     """An independent numpy transcription of the module docstring's equations (one point)."""
     h = lambda x: 1.0 / (1.0 + np.exp(-x))  # noqa: E731
     nrm = lambda x: np.sqrt(np.dot(x, x) + cfg.eps**2)  # noqa: E731
@@ -42,19 +44,22 @@ def reference_interphys(cfg, coeff, p_rel, n, v_rel, s):
     s_par = s - (s @ n) * n
     p_par = p_rel - d * n
     gate = h(-cfg.alpha_per_m * (d - cfg.d0_m)) * h(cfg.beta_per_m * (d + cfg.d1_m))
+    stick = h(-cfg.gamma_s_per_m * (nrm(v_rel) - cfg.v0_mps))
     f_s = (
-        h(-cfg.gamma_s_per_m * (nrm(v_rel) - cfg.v0_mps))
+        stick
         * rho
         * abs(nrm(p_par) - cfg.d0_m)
         * s_par
         / np.sqrt(s_par @ s_par + cfg.eps_source**2)
     )
-    f_k = -mu * nrm(np.array([k])) * v_par / nrm(v_par)
+    slide = 1.0 - stick if gated else 1.0
+    f_k = -slide * mu * nrm(np.array([k])) * v_par / nrm(v_par)
     return gate * (k * n + f_s + f_k)
 
 
+@pytest.mark.parametrize("group", ["scene", "hand", "object_scene"])  # default: hand gated
 @pytest.mark.parametrize("speed", [0.3, 0.02])  # sliding, and sticking (static friction on)
-def test_matches_an_independent_transcription(speed):
+def test_matches_an_independent_transcription(speed, group):
     rng = np.random.default_rng(0)
     for _ in range(50):
         n = rng.normal(size=3)
@@ -66,8 +71,9 @@ def test_matches_an_independent_transcription(speed):
             rng.normal(0, speed, 3),
             rng.normal(0, 0.1, 3),
         )
-        ours, _ = evaluate(CFG, *args)
-        np.testing.assert_allclose(ours, reference_interphys(CFG, *args), rtol=1e-12, atol=1e-9)
+        ours, _ = evaluate(CFG, *args, group=group)
+        expected = reference_interphys(CFG, *args, gated=group == "hand")
+        np.testing.assert_allclose(ours, expected, rtol=1e-12, atol=1e-9)
 
 
 def test_zero_far_away_and_under_deep_penetration():
@@ -106,6 +112,21 @@ def test_kinetic_friction_opposes_sliding_with_mu_times_normal_force(normal):
     tangential = f - (f @ n) * n
     assert np.linalg.norm(tangential) == pytest.approx(COEFF[3] * abs(f_n), rel=1e-4)
     assert tangential @ slide / np.linalg.norm(tangential) == pytest.approx(-1.0, abs=1e-9)
+
+
+def test_kinetic_friction_is_off_while_the_point_sticks():
+    """Creeping at 1 mm/s (capture noise, ≪ v0): the kinetic term is gated by 1 − h_s
+    (at 1 mm/s, 1 − h_s = 1 − h(100 · 0.049) = 7.4e-3), so μ adds < 1 % of μ |f⊥|, while
+    the paper's ungated form gives the full μ |f⊥| along the noise direction."""
+    creep = np.array([1e-3, 0.0, 0.0])
+    no_static = np.array([COEFF[0], COEFF[1], 0.0, 1.0])
+    args = (no_static, np.zeros(3), UP, creep, np.zeros(3))
+    f, f_n = evaluate(CFG, *args, group="hand")
+    assert np.linalg.norm(f[:2]) < 0.01 * abs(f_n)
+    g, g_n = evaluate(CFG, *args, group="object_scene")  # the paper's form (kinetic_gate="hand")
+    assert np.linalg.norm(g[:2]) == pytest.approx(abs(g_n), rel=1e-2)
+    h, _ = evaluate(dataclasses.replace(CFG, kinetic_gate="all"), *args, group="scene")
+    np.testing.assert_allclose(h, f, rtol=1e-12)
 
 
 def test_static_friction_follows_tangential_source_and_fades_above_sliding_speed():

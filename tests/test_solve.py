@@ -9,6 +9,7 @@ import pytest
 
 from forcelabel.cli import EXIT_BAD_INPUT, main
 from forcelabel.config import Config, SolverConfig
+from forcelabel.label_store import array_shapes
 from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import window_starts
 from pipelines.synthetic import random_smooth_motion, write_npz
@@ -91,18 +92,7 @@ def test_cli_writes_the_output_contract(tmp_path, capsys):
     with np.load(out) as f:
         assert set(f.files) == set(OUTPUT_KEYS) | set(EXTRA_KEYS)
         T, Cs, Co = 20, len(f["names_s"]), len(f["names_o"])
-        shapes = {
-            "tau": (T, 75),
-            "lambda_s": (T, Cs, 3),
-            "lambda_o": (T, Co, 3),
-            "A": (T, Cs, 4),
-            "B": (T, Co, 4),
-            "H": (T, 6),
-            "points_s": (T, Cs, 3),
-            "points_o": (T, Co, 3),
-            "residual_root": (T, 6),
-            "residual_obj": (T, 6),
-        }
+        shapes = array_shapes({"T": T, "Cs": Cs, "Co": Co})
         for key, shape in shapes.items():
             assert f[key].shape == shape, key
         meta = json.loads(str(f["meta"]))

@@ -23,3 +23,15 @@ def test_squat_and_sway_meets_the_targets():
     # are closer to the truth than their own size.
     assert figures["root_median_pct_bw"] < 0.2
     assert figures["joint_torque_rmse_Nm"] < 0.5 * figures["joint_torque_truth_rms_Nm"]
+
+
+@pytest.mark.slow
+def test_box_lift_meets_the_targets():
+    """Scenario (c), a 4 kg box lifted with hands welded to it, 2 s: the hand–object force
+    against the truth, the object's own equations, and every window converged."""
+    figures = run("c", duration_s=2.0)["c"]
+    for key, limit in TARGETS.items():
+        if key in figures:
+            assert figures[key] <= limit, (key, figures[key])
+    assert "hand_rmse_pct_obj" in figures
+    assert set(figures["ipopt"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
