@@ -40,3 +40,22 @@ def segment_arrays(seed: int = 0) -> dict[str, np.ndarray]:
         "segment_com": seg.com_m,
         "segment_inertia": seg.inertia_kgm2,
     }
+
+
+def box_mesh(half: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """A cube of half-size ``half`` (m) about its centre: 8 vertices and 12 outward triangles
+    (vertex index = 4 (x > 0) + 2 (y > 0) + (z > 0))."""
+    verts = half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    faces = np.array(
+        [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1]]
+        + [[2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    )
+    return verts, faces
+
+
+def yaw_rotations(yaw_rad: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotations about the world z axis by ``yaw_rad`` (T,)."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    rot = np.zeros((len(yaw_rad), 3, 3))
+    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
+    return rot

@@ -38,6 +38,7 @@ from forcelabel.label_store import build_index, write_shard
 from forcelabel.labeling import OBJECT_SCENE_KEYS, Labels, label_sequence
 from forcelabel.sequence import validate_sequence
 from pipelines.synthetic import standing_motion
+from tests.helpers import box_mesh, yaw_rotations
 
 WINDOW, STRIDE, MIN_FRAMES = 120, 60, 30
 BAD_FROM = 75
@@ -58,22 +59,10 @@ class Case:
 
 
 def _box_track(T: int, phase: float) -> dict[str, np.ndarray]:
-    half = 0.15
-    verts = half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1.0)])
-    faces = np.array(
-        [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1]]
-        + [[2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
-    )
+    verts, faces = box_mesh(0.15)
     t = np.arange(T) / 30.0
     yaw = 0.8 * np.sin(2 * np.pi * 0.4 * t + phase)
-    rot = np.zeros((T, 3, 3))
-    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = (
-        np.cos(yaw),
-        -np.sin(yaw),
-        np.sin(yaw),
-        np.cos(yaw),
-    )
-    rot[:, 2, 2] = 1.0
+    rot = yaw_rotations(yaw)
     trans = np.c_[
         0.3 * np.sin(2 * np.pi * 0.3 * t + phase),
         np.full(T, 0.8),

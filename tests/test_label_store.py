@@ -30,6 +30,7 @@ from forcelabel.label_store import (
 from forcelabel.labeling import EXTRA_KEYS, OBJECT_SCENE_KEYS, OUTPUT_KEYS, Labels, label_sequence
 from forcelabel.sequence import validate_sequence
 from pipelines.synthetic import random_smooth_motion, standing_motion, write_npz
+from tests.helpers import box_mesh, yaw_rotations
 
 T = 48
 CFG = Config(solver=SolverConfig(window_frames=20, window_overlap=6))
@@ -51,15 +52,6 @@ def labelled():
     return seq, label_sequence(seq, CFG)
 
 
-def _box(half: float = 0.15):
-    verts = half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1.0)])
-    faces = np.array(
-        [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1]]
-        + [[2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
-    )
-    return verts, faces
-
-
 @pytest.fixture(scope="module")
 def with_object(labelled):
     """A sequence with a box and labels whose object keys are random arrays at their shapes
@@ -67,16 +59,9 @@ def with_object(labelled):
     _, labels = labelled
     rng = np.random.default_rng(0)
     arrays = standing_motion(T, arm_amplitude_rad=0.3)
-    verts, faces = _box()
+    verts, faces = box_mesh(0.15)
     yaw = np.linspace(0.0, 0.5, T)
-    rot = np.zeros((T, 3, 3))
-    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = (
-        np.cos(yaw),
-        -np.sin(yaw),
-        np.sin(yaw),
-        np.cos(yaw),
-    )
-    rot[:, 2, 2] = 1.0
+    rot = yaw_rotations(yaw)
     arrays.update(
         obj_verts=verts,
         obj_faces=faces,

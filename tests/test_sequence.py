@@ -18,6 +18,7 @@ from data_schema import SEQ_NPZ_VERSION, SchemaNotFoundError, available_versions
 from forcelabel.errors import SequenceError
 from forcelabel.sequence import Sequence, read_sequence, validate_sequence
 from pipelines.synthetic import random_smooth_motion, write_npz
+from tests.helpers import box_mesh
 
 T = 8
 
@@ -33,17 +34,6 @@ CONTRACT_KEYS = {
 
 OBJECT_KEYS = ("obj_verts", "obj_faces", "obj_rot", "obj_trans", "obj_scale", "obj_mass",
                "obj_com", "obj_inertia")
-
-
-def box_mesh(half: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
-    """A box: 8 vertices (m) and 12 outward triangles."""
-    verts = half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
-                            dtype=float)
-    faces = np.array([
-        [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-        [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],
-    ])
-    return verts, faces
 
 
 def full_arrays(num_frames: int = T) -> dict[str, np.ndarray]:

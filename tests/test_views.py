@@ -38,6 +38,7 @@ from forcelabel.sequence import validate_sequence
 from forcelabel.skeleton import JOINT_NAMES
 from forcelabel.views_cli import add_view_commands
 from pipelines.synthetic import standing_motion, write_npz
+from tests.helpers import box_mesh, yaw_rotations
 
 T = 40
 BOX_HALF_M = 0.15
@@ -60,31 +61,14 @@ def labelled():
     return arrays, seq, label_sequence(seq)
 
 
-def _box():
-    h = BOX_HALF_M
-    verts = h * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1.0)])
-    faces = np.array(
-        [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1]]
-        + [[2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
-    )
-    return verts, faces
-
-
 def _box_sequence(labelled):
     """The standing body with a box lifted in front of it; labels whose object arrays are
     synthetic: hand forces, the box's 8 corners as its scene-contact candidates."""
     arrays, _, labels = labelled
     arrays = dict(arrays)
-    verts, faces = _box()
+    verts, faces = box_mesh(BOX_HALF_M)
     yaw = np.linspace(0.0, 0.5, T)
-    rot = np.zeros((T, 3, 3))
-    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = (
-        np.cos(yaw),
-        -np.sin(yaw),
-        np.sin(yaw),
-        np.cos(yaw),
-    )
-    rot[:, 2, 2] = 1.0
+    rot = yaw_rotations(yaw)
     trans = np.c_[np.full(T, 0.45), np.zeros(T), np.linspace(0.15, 0.4, T)]
     arrays.update(
         obj_verts=verts, obj_faces=faces, obj_rot=rot, obj_trans=trans, obj_mass=np.array(2.5)
