@@ -59,3 +59,20 @@ def yaw_rotations(yaw_rad: np.ndarray) -> np.ndarray:
     rot = np.zeros((len(yaw_rad), 3, 3))
     rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
     return rot
+
+
+def standing_files(folder, num_frames: int = 20):
+    """``stand_seq.npz`` (the nominal body standing still, with a full optional-key set from
+    the synthetic generator) and ``cfg.toml`` (one window of ``num_frames``) in ``folder``,
+    for command-line tests; returns both paths."""
+    from pathlib import Path
+
+    from pipelines.synthetic import standing_motion, write_npz
+
+    seq = validate_sequence(standing_motion(num_frames), "stand")
+    arrays = random_smooth_motion(num_frames)
+    arrays.update(root_pos=seq.root_pos_m, root_orient=seq.root_orient, pose_body=seq.pose_body)
+    path = write_npz(Path(folder) / "stand_seq.npz", arrays)
+    cfg = Path(folder) / "cfg.toml"
+    cfg.write_text(f"[solver]\nwindow_frames = {num_frames}\nwindow_overlap = 6\n")
+    return path, cfg

@@ -28,9 +28,9 @@ from forcelabel.label_store import (
     write_shard,
 )
 from forcelabel.labeling import EXTRA_KEYS, OBJECT_SCENE_KEYS, OUTPUT_KEYS, Labels, label_sequence
-from forcelabel.sequence import validate_sequence
+from forcelabel.sequence import read_sequence, validate_sequence
 from pipelines.synthetic import random_smooth_motion, standing_motion, write_npz
-from tests.helpers import box_mesh, yaw_rotations
+from tests.helpers import box_mesh, standing_files, yaw_rotations
 
 T = 48
 CFG = Config(solver=SolverConfig(window_frames=20, window_overlap=6))
@@ -507,12 +507,7 @@ def test_a_forked_worker_opens_its_own_handle(labelled, tmp_path):
 
 
 def test_cli_solve_writes_a_one_sequence_shard(tmp_path, capsys):
-    seq = validate_sequence(standing_motion(20), "stand")
-    arrays = random_smooth_motion(20)
-    arrays.update(root_pos=seq.root_pos_m, root_orient=seq.root_orient, pose_body=seq.pose_body)
-    path = write_npz(tmp_path / "stand_seq.npz", arrays)
-    cfg = tmp_path / "cfg.toml"
-    cfg.write_text("[solver]\nwindow_frames = 20\nwindow_overlap = 6\n")
+    path, cfg = standing_files(tmp_path, 20)
     out = tmp_path / "labels.h5"
     assert main(["solve", str(path), "-o", str(out), "--config", str(cfg)]) == 0
     assert str(out) in capsys.readouterr().out
@@ -525,7 +520,7 @@ def test_cli_solve_writes_a_one_sequence_shard(tmp_path, capsys):
         got = ds.read(name)
         for key in sorted(set(ref.files) - {"meta"}):
             np.testing.assert_array_equal(got[key], ref[key], err_msg=key)
-        np.testing.assert_array_equal(got["root_pos"], seq.root_pos_m)
+        np.testing.assert_array_equal(got["root_pos"], read_sequence(path).root_pos_m)
         meta = ds.attrs(name)["meta"]
         assert meta["config"]["solver"]["window_frames"] == 20
         assert (

@@ -13,6 +13,7 @@ from forcelabel.label_store import array_shapes
 from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import window_starts
 from pipelines.synthetic import random_smooth_motion, write_npz
+from tests.helpers import standing_files
 from tests.test_contact_geometry import standing_on_ground
 
 G = 9.81
@@ -79,12 +80,7 @@ def test_tau_is_inverse_dynamics_minus_contact(standing_labels):
 
 
 def test_cli_writes_the_output_contract(tmp_path, capsys):
-    seq, _, _ = standing_on_ground(20)
-    arrays = random_smooth_motion(20)
-    arrays.update(root_pos=seq.root_pos_m, root_orient=seq.root_orient, pose_body=seq.pose_body)
-    path = write_npz(tmp_path / "stand_seq.npz", arrays)
-    cfg = tmp_path / "cfg.toml"
-    cfg.write_text("[solver]\nwindow_frames = 20\nwindow_overlap = 6\n")
+    path, cfg = standing_files(tmp_path, 20)
     out = tmp_path / "labels.npz"
     assert main(["solve", str(path), "-o", str(out), "--config", str(cfg)]) == 0
     printed = capsys.readouterr().out
