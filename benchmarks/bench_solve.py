@@ -11,8 +11,8 @@ Two sequences: a synthetic person standing (18 scene points), and — the issue'
 simulated 4 kg box lift (``pipelines.simulate`` scenario c, MuJoCo, dev extra): ground plus a
 hand-held object, 18 scene + 12 hand + 8 object-hull points. For the box lift the time without
 the build is the end-to-end time minus the build the labeller reports (labelling it twice
-would double a minutes-long benchmark); its baseline is the straightforward NLP on the same
-sequence's scene points only (it has no object equations, so the ratio understates ours).
+would double a minutes-long benchmark); its baseline is the straightforward NLP of the same
+sequence with every point and the object's equations.
 """
 
 from __future__ import annotations
@@ -34,43 +34,56 @@ BASELINE_FRAMES = 10
 
 
 def _straightforward_fps(seq, cfg: Config, num_frames: int) -> float:
-    """Build and solve the naive NLP on the first ``num_frames`` frames; frames per second."""
-    from forcelabel.body import build_body
-    from forcelabel.contact_geometry import scene_contact_inputs
+    """Build and solve the naive NLP on the first ``num_frames`` frames; frames per second.
+
+    Same inputs as the labeller (its own stage preparation), every contact group, and with an
+    object its Newton–Euler residual coupled by the third law; but all 75 rows as residuals,
+    all ``τ`` as variables, the law substituted per point, constants embedded, one NLP.
+    """
     from forcelabel.contact_law import contact_force_function
-    from forcelabel.dynamics import body_dynamics
-    from forcelabel.geometry.scene import Scene
-    from forcelabel.kinematics import body_trajectory
+    from forcelabel.labeling import _prepare
 
     start = time.perf_counter()
-    body = build_body(seq)
-    dyn = body_dynamics(body, body_trajectory(seq, body.model, cfg.filter))
-    inputs = scene_contact_inputs(body, dyn, Scene.from_sequence(seq))
-    law = contact_force_function(cfg.contact_law)
+    st = _prepare(seq, cfg, None)
+    groups = [st.scene_in] + ([st.hand_in, st.obj_scene_in] if st.hand_in is not None else [])
     prior = np.array([2e4, 2e2, 1e3, 0.5])
-    weight = body.total_mass_kg * 9.81
-    C = len(inputs.names)
+    root_weight = np.concatenate([np.full(69, 1e-4), np.ones(6)])
     opti = ca.Opti()
     cost = 0
     for t in range(num_frames):
         tau = opti.variable(75)
-        coeff = opti.variable(4, C)
-        opti.subject_to(opti.bounded(1e-6, coeff, 50))
-        residual = dyn.tau_id[t] - tau
-        for c in range(C):
-            f, _ = law(
-                coeff[:, c] * prior,
-                inputs.p_rel_m[t, c],
-                inputs.normal[t, c],
-                inputs.v_rel_mps[t, c],
-                inputs.friction_source[t, c],
-            )
-            residual = residual - ca.mtimes(inputs.jacobian[t, c].T, f)
-        root_weight = np.concatenate([np.full(69, 1e-4), np.ones(6)])
+        residual = st.dyn.tau_id[t] - tau
+        obj_force, obj_torque = 0, 0
+        for inputs in groups:
+            law = contact_force_function(cfg.contact_law, inputs.group)
+            coeff = opti.variable(4, len(inputs.names))
+            opti.subject_to(opti.bounded(1e-6, coeff, 50))
+            cost = cost + 1e-4 * ca.sumsqr(coeff - 1)
+            for c in range(len(inputs.names)):
+                f, _ = law(
+                    coeff[:, c] * prior,
+                    inputs.p_rel_m[t, c],
+                    inputs.normal[t, c],
+                    inputs.v_rel_mps[t, c],
+                    inputs.friction_source[t, c],
+                )
+                if inputs.jacobian is not None:  # on the human
+                    residual = residual - ca.mtimes(inputs.jacobian[t, c].T, f)
+                if inputs.group != "scene":  # on the object: −f from a hand, f from the scene
+                    on_obj = -f if inputs.group == "hand" else f
+                    lever = inputs.nearest_W[t, c] - st.obj_dyn.origin_W[t]
+                    if inputs.group == "object_scene":
+                        lever = inputs.points_W[t, c] - st.obj_dyn.origin_W[t]
+                    obj_force = obj_force + on_obj
+                    obj_torque = obj_torque + ca.cross(ca.DM(lever), on_obj)
         cost = cost + ca.sumsqr(
-            np.sqrt(root_weight) * (residual + tau * (root_weight < 1)) / weight
+            np.sqrt(root_weight) * (residual + tau * (root_weight < 1)) / st.weight_N
         )
-        cost = cost + 1e-4 * ca.sumsqr(coeff - 1)
+        if st.obj_dyn is not None:
+            wrench = st.obj_dyn.wrench_W[t]
+            cost = cost + ca.sumsqr(
+                ca.vertcat(wrench[0:3] - obj_torque, wrench[3:6] - obj_force) / st.obj_weight_N
+            )
     opti.minimize(cost)
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 200})
     opti.solve()
@@ -100,7 +113,7 @@ def _box_lift(cfg: Config, quick: bool) -> list[dict]:
             "name": f"label box lift {T} frames, {points} points, built",
             "value": fps,
             "unit": "frames/s/core",
-            "baseline": f"straightforward NLP, scene points ({BASELINE_FRAMES} frames)",
+            "baseline": f"straightforward NLP with the object ({BASELINE_FRAMES} frames)",
             "baseline_value": baseline,
             "ratio_vs_baseline": fps / baseline,
             "target": f">= {TARGET_FPS:.0f} frames/s/core",
