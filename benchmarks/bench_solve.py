@@ -41,10 +41,10 @@ def _straightforward_fps(seq, cfg: Config, num_frames: int) -> float:
     all ``τ`` as variables, the law substituted per point, constants embedded, one NLP.
     """
     from forcelabel.contact_law import contact_force_function
-    from forcelabel.labeling import _prepare
+    from forcelabel.labeling import prepare_stages
 
     start = time.perf_counter()
-    st = _prepare(seq, cfg, None)
+    st = prepare_stages(seq, cfg, None)
     groups = [st.scene_in] + ([st.hand_in, st.obj_scene_in] if st.hand_in is not None else [])
     prior = np.array([2e4, 2e2, 1e3, 0.5])
     root_weight = np.concatenate([np.full(69, 1e-4), np.ones(6)])

@@ -47,7 +47,7 @@ from forcelabel.config import Config
 from forcelabel.data import DataError, unpack_q
 from forcelabel.dynamics import JOINTS, ROOT_FORCE, ROOT_TORQUE, generalized_force
 from forcelabel.label_store import LabelDataset
-from forcelabel.labeling import _prepare as _labeller_stages
+from forcelabel.labeling import prepare_stages as _labeller_stages
 from forcelabel.sequence import Sequence, validate_sequence
 
 __all__ = [

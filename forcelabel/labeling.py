@@ -77,8 +77,10 @@ def _geometry_columns(inputs: ContactInputs) -> np.ndarray:
 
 
 @dataclass
-class _Stages:
-    """What the stages before the solve produced for one sequence."""
+class Stages:
+    """What the stages before the solve produced for one sequence: the body and its
+    dynamics, body weight (N), the contact inputs of each group, and with an object its body,
+    dynamics and weight (N). Shared with :mod:`forcelabel.dyn_loss` (same physics)."""
 
     body: object
     dyn: object
@@ -91,7 +93,9 @@ class _Stages:
     obj_weight_N: float = 1.0
 
 
-def _prepare(seq, cfg: Config, body_model_file) -> _Stages:
+def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
+    """Body, kinematics, dynamics, geometry and contact inputs of ``seq`` (every stage before
+    the solve)."""
     from forcelabel.geometry.mesh import TriangleMesh
     from forcelabel.geometry.moving import MovingRigidMesh
     from forcelabel.geometry.scene import Scene
@@ -101,7 +105,7 @@ def _prepare(seq, cfg: Config, body_model_file) -> _Stages:
     dyn = body_dynamics(body, body_trajectory(seq, body.model, cfg.filter))
     g = float(np.linalg.norm(seq.gravity_mps2))
     scene = Scene.from_sequence(seq)
-    stages = _Stages(body, dyn, body.total_mass_kg * g, scene_contact_inputs(body, dyn, scene))
+    stages = Stages(body, dyn, body.total_mass_kg * g, scene_contact_inputs(body, dyn, scene))
     obj = seq.obj
     if obj is None:
         return stages
@@ -126,7 +130,7 @@ def _prepare(seq, cfg: Config, body_model_file) -> _Stages:
     return stages
 
 
-def _problem(st: _Stages, T: int) -> ProblemData:
+def _problem(st: Stages, T: int) -> ProblemData:
     human = [st.scene_in] + ([st.hand_in] if st.hand_in is not None else [])
     groups = human + ([st.obj_scene_in] if st.obj_scene_in is not None else [])
     if st.obj_dyn is not None:
@@ -157,7 +161,7 @@ def _problem(st: _Stages, T: int) -> ProblemData:
 def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
     """Solve a :class:`forcelabel.sequence.Sequence` and assemble its labels."""
     start = time.perf_counter()
-    stages = _prepare(seq, cfg, body_model_file)
+    stages = prepare_stages(seq, cfg, body_model_file)
     result = solve_coefficients(_problem(stages, seq.num_frames), cfg)
     return _assemble(seq, cfg, stages, result, time.perf_counter() - start)
 
@@ -166,7 +170,7 @@ def _forces(cfg: Config, inputs: ContactInputs, coeff: np.ndarray):
     return inputs.forces(cfg.contact_law, coeff)
 
 
-def _assemble(seq, cfg: Config, st: _Stages, result: SolveResult, wall_s: float) -> Labels:
+def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) -> Labels:
     T = seq.num_frames
     Cs = len(st.scene_in.names)
     A = result.coeff[:, :Cs]
