@@ -58,6 +58,7 @@ folder or mass file raises :class:`~pipelines.datasets.DatasetError` naming the 
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
@@ -448,8 +449,18 @@ def _convert(
 
 
 def _load_pickle(path: Path) -> Mapping:
+    """The file's dict of per-sequence dicts, loaded once per process while the file is
+    unchanged: ``forcelabel label`` iterates a dataset twice (plan, then label), and OMOMO's
+    training pickle is several GB. Records are only read, never changed."""
+    stat = path.stat()
+    return _load_pickle_cached(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=2)  # the train and the test file
+def _load_pickle_cached(path_str: str, mtime_ns: int, size: int) -> Mapping:
     import joblib
 
+    path = Path(path_str)
     try:
         data = joblib.load(path)
     except Exception as exc:  # unpickling can raise anything the stream's code raises

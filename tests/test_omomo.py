@@ -445,3 +445,19 @@ def test_two_part_object_needs_its_bottom_keys(tmp_path):
     write_two_part_meshes(root, "mop")
     (item,) = omomo.iter_sequences(root, split="train")
     assert "key 'obj_bottom_scale': missing" in item.error
+
+
+def test_a_pickle_is_loaded_once_while_unchanged(release, monkeypatch):
+    """Iterating twice (a labelling run plans, then labels) unpickles each file once; a
+    rewritten file is loaded again."""
+    calls = []
+    real_load = joblib.load
+    monkeypatch.setattr(joblib, "load", lambda p: calls.append(p) or real_load(p))
+    omomo._load_pickle_cached.cache_clear()
+    first = [it.name for it in omomo.iter_sequences(release)]
+    second = [it.name for it in omomo.iter_sequences(release)]
+    assert first == second and len(calls) == 2  # train and test, once each
+    path = release / omomo.SPLIT_FILES["test"]
+    joblib.dump(real_load(path), path)
+    assert [it.name for it in omomo.iter_sequences(release)] == first
+    assert len(calls) == 3  # the rewritten test file once more (real_load is not counted)
