@@ -71,9 +71,8 @@ def _straightforward_fps(seq, cfg: Config, num_frames: int) -> float:
                     residual = residual - ca.mtimes(inputs.jacobian[t, c].T, f)
                 if inputs.group != "scene":  # on the object: −f from a hand, f from the scene
                     on_obj = -f if inputs.group == "hand" else f
-                    lever = inputs.nearest_W[t, c] - st.obj_dyn.origin_W[t]
-                    if inputs.group == "object_scene":
-                        lever = inputs.points_W[t, c] - st.obj_dyn.origin_W[t]
+                    at = inputs.nearest_W if inputs.group == "hand" else inputs.points_W
+                    lever = at[t, c] - st.obj_dyn.origin_W[t]
                     obj_force = obj_force + on_obj
                     obj_torque = obj_torque + ca.cross(ca.DM(lever), on_obj)
         cost = cost + ca.sumsqr(

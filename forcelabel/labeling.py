@@ -166,25 +166,21 @@ def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
     return _assemble(seq, cfg, stages, result, time.perf_counter() - start)
 
 
-def _forces(cfg: Config, inputs: ContactInputs, coeff: np.ndarray):
-    return inputs.forces(cfg.contact_law, coeff)
-
-
 def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) -> Labels:
     T = seq.num_frames
     Cs = len(st.scene_in.names)
     A = result.coeff[:, :Cs]
-    lambda_s, normal_s = _forces(cfg, st.scene_in, A)
+    lambda_s, normal_s = st.scene_in.forces(cfg.contact_law, A)
     generalized = generalized_force(st.scene_in.jacobian, lambda_s)
     arrays = {}
     normals = [normal_s]
     if st.hand_in is not None:
         Co = len(st.hand_in.names)
         B = result.coeff[:, Cs : Cs + Co]
-        lambda_o, normal_o = _forces(cfg, st.hand_in, B)
+        lambda_o, normal_o = st.hand_in.forces(cfg.contact_law, B)
         generalized = generalized + generalized_force(st.hand_in.jacobian, lambda_o)
         A_obj = result.coeff[:, Cs + Co :]
-        lambda_obj_s, normal_obj_s = _forces(cfg, st.obj_scene_in, A_obj)
+        lambda_obj_s, normal_obj_s = st.obj_scene_in.forces(cfg.contact_law, A_obj)
         origin = st.obj_dyn.origin_W
         applied = contact_wrench_W(origin, st.hand_in.nearest_W, -lambda_o) + contact_wrench_W(
             origin, st.obj_scene_in.points_W, lambda_obj_s
