@@ -65,7 +65,9 @@ class SolverConfig:
         1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
     mu_max : upper bound of μ.
-    expand : expand the NLP to CasADi SX (slower build, much faster evaluations).
+    expand : expand the window NLP's cost, constraints and their derivatives to CasADi SX
+        (the Hessian is built per frame either way, see :mod:`forcelabel.solve`). Measured on a
+        60-frame window of 38 points: no faster evaluations, and a slower build.
     ipopt : IPOPT options passed through unchanged. ``mumps_pivot_order = 5`` (METIS):
         measured 2.5 s against 12–22 s with MUMPS's other orderings on a 30-frame window,
         whose default ordering fills the KKT factor. Warm-start options with a small
@@ -86,7 +88,7 @@ class SolverConfig:
     rho_prior: float = 1.0e3
     mu_prior: float = 0.5
     mu_max: float = 2.0
-    expand: bool = True
+    expand: bool = False
     ipopt: dict = field(
         default_factory=lambda: {
             "max_iter": 200,

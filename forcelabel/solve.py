@@ -213,23 +213,79 @@ class WindowSolver:
     num_vars_frame: int
 
 
-@lru_cache(maxsize=8)
-def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
-    """Build (once per shape and config) the window NLP and its IPOPT solver."""
-    cfg = Config.from_dict(json.loads(cfg_json))
-    start = time.perf_counter()
+def _frame_hessian(cost_fn: ca.Function, g_fn: ca.Function) -> ca.Function:
+    """Upper triangle of one frame's Lagrangian Hessian ``∇²(σ f + λᵀ g)`` in ``(x, ℓ)``.
+
+    SX, built once for one frame and mapped over the window: the window's Hessian is
+    block-diagonal in frames apart from the constant smoothness term.
+    """
+    nx, nl, npar = cost_fn.size1_in(0), cost_fn.size1_in(1), cost_fn.size1_in(2)
+    v = ca.SX.sym("v", nx + nl)
+    p = ca.SX.sym("p", npar)
+    sigma = ca.SX.sym("sigma")
+    lam = ca.SX.sym("lam", g_fn.size1_out(0))
+    lagrangian = sigma * cost_fn(v[:nx], v[nx:], p) + ca.dot(lam, g_fn(v[:nx], v[nx:], p))
+    return ca.Function("frame_hessian", [v, p, sigma, lam], [ca.triu(ca.hessian(lagrangian, v)[0])])
+
+
+def _smoothness_hessian(num_frames: int, nvf: int, nx: int, weight: float) -> ca.DM:
+    """Upper triangle of the Hessian of ``weight · Σ_t ‖x_t − x_{t−1}‖²`` over the window's
+    variables (frame-major, ``nvf`` per frame, the first ``nx`` of them coefficients)."""
+    index = np.arange(num_frames)[:, None] * nvf + np.arange(nx)[None, :]  # (T, nx)
+    inner = (np.arange(num_frames) > 0).astype(float) + (np.arange(num_frames) < num_frames - 1)
+    diagonal = np.repeat(2.0 * weight * inner, nx)
+    rows = np.concatenate([index.ravel(), index[:-1].ravel()])
+    cols = np.concatenate([index.ravel(), index[1:].ravel()])
+    vals = np.concatenate([diagonal, np.full(index[1:].size, -2.0 * weight)])
+    n = num_frames * nvf
+    return ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals), n, n)
+
+
+def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
+    """The window NLP (``x``, ``p``, ``f``, ``g``; variables and parameters frame-major) and
+    the upper triangle of its Lagrangian Hessian as a function of (x, p, σ, λ_g).
+
+    The Hessian is ours (:func:`_frame_hessian` mapped over the frames, plus the constant
+    smoothness term), not CasADi's over the whole window: measured on a 60-frame window of 38
+    points, the solver builds in 1.7 s against 54 s, with the same iterates.
+    """
     W, C = shape.num_frames, shape.num_points
     cost_fn, g_fn = _frame_functions(shape, cfg)
     nx, nl = 4 * C, 3 * C
     V = ca.MX.sym("V", nx + nl, W)
     P = ca.MX.sym("P", cost_fn.size1_in(2), W)
     Xs, Ls = V[:nx, :], V[nx:, :]
+    smooth = cfg.solver.w_smooth if W > 1 else 0.0
     cost = ca.sum2(cost_fn.map(W)(Xs, Ls, P))
-    if W > 1:
-        cost = cost + cfg.solver.w_smooth * ca.sumsqr(Xs[:, 1:] - Xs[:, :-1])
+    if smooth > 0:
+        cost = cost + smooth * ca.sumsqr(Xs[:, 1:] - Xs[:, :-1])
     g = ca.vec(g_fn.map(W)(Xs, Ls, P))
-    nlp = {"x": ca.vec(V), "p": ca.vec(P), "f": cost, "g": g}
-    opts = {"ipopt": dict(cfg.solver.ipopt), "print_time": False, "expand": cfg.solver.expand}
+    sigma = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", g.numel())
+    blocks = _frame_hessian(cost_fn, g_fn).map(W)(
+        V, P, ca.repmat(sigma, 1, W), ca.reshape(lam_g, -1, W)
+    )
+    hessian = ca.diagcat(*ca.horzsplit(blocks, nx + nl))
+    if smooth > 0:
+        hessian = hessian + sigma * _smoothness_hessian(W, nx + nl, nx, smooth)
+    hess_lag = ca.Function("nlp_hess_l", [ca.vec(V), ca.vec(P), sigma, lam_g], [hessian])
+    return {"x": ca.vec(V), "p": ca.vec(P), "f": cost, "g": g}, hess_lag
+
+
+@lru_cache(maxsize=8)
+def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
+    """Build (once per shape and config) the window NLP and its IPOPT solver."""
+    cfg = Config.from_dict(json.loads(cfg_json))
+    start = time.perf_counter()
+    W, C = shape.num_frames, shape.num_points
+    nx, nl = 4 * C, 3 * C
+    nlp, hess_lag = window_nlp(shape, cfg)
+    opts = {
+        "ipopt": dict(cfg.solver.ipopt),
+        "print_time": False,
+        "expand": cfg.solver.expand,
+        "hess_lag": hess_lag,
+    }
     solver = ca.nlpsol("force_window", "ipopt", nlp, opts)
     s = cfg.solver
     lo_x = np.tile([1e-6, 1e-6, 0.0, 0.0], C)

@@ -43,7 +43,7 @@ REPO = Path(__file__).resolve().parent.parent
 ADAPTER = "tests.test_batch:fake_sequences"
 FRAMES = 40
 FAST_CONFIG = {"solver": {"window_frames": 8, "window_overlap": 2}}
-"""A solve window of 8 frames: the solver builds in ~2 s instead of ~15–50 s."""
+"""A solve window of 8 frames: each sequence solves in a fraction of a second."""
 FAST_TOML = "[solver]\nwindow_frames = 8\nwindow_overlap = 2\n"
 NUM_SCENE, NUM_HAND = 18, 12
 TIMING_KEYS = {"wall_s", "frames_per_s", "solve_s", "build_s"}
@@ -461,8 +461,10 @@ def test_sigkill_mid_run_then_resume_equals_uninterrupted(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
     (data / "fake.json").write_text(json.dumps({"n": n}))
-    toml = tmp_path / "fast.toml"
-    toml.write_text(FAST_TOML)
+    toml = tmp_path / "whole.toml"
+    # One 40-frame window per sequence: each takes about a second, so the run is still going
+    # when the first sequence is done (8-frame windows finish all eight in under a second).
+    toml.write_text("[solver]\nwindow_frames = 40\nwindow_overlap = 2\n")
     env = dict(os.environ, OMP_NUM_THREADS="1")
 
     ref = tmp_path / "uninterrupted"

@@ -11,7 +11,7 @@ from forcelabel.cli import EXIT_BAD_INPUT, main
 from forcelabel.config import Config, SolverConfig
 from forcelabel.label_store import array_shapes
 from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
-from forcelabel.solve import window_starts
+from forcelabel.solve import WindowShape, window_nlp, window_starts
 from pipelines.synthetic import random_smooth_motion, write_npz
 from tests.helpers import standing_files
 from tests.test_contact_geometry import standing_on_ground
@@ -31,6 +31,25 @@ def test_windows_cover_every_frame_with_fixed_length(T, W, overlap):
         assert s + min(W, T) <= T
     assert covered.all()
     assert all(b - a <= W - overlap for a, b in zip(starts, starts[1:]))
+
+
+def test_window_hessian_is_casadis_over_the_whole_window():
+    """Our per-frame Hessian plus the smoothness term equals CasADi's own Lagrangian Hessian
+    of the window NLP, at a random point with every contact group and an object."""
+    import casadi as ca
+
+    shape = WindowShape(num_frames=3, num_scene=2, num_hand=2, has_object=True, num_obj_scene=1)
+    nlp, hess_lag = window_nlp(shape, Config())
+    x, p = nlp["x"], nlp["p"]
+    sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", nlp["g"].numel())
+    lagrangian = sigma * nlp["f"] + ca.dot(lam, nlp["g"])
+    reference = ca.Function("ref", [x, p, sigma, lam], [ca.triu(ca.hessian(lagrangian, x)[0])])
+    rng = np.random.default_rng(3)
+    values = [rng.uniform(0.2, 2.0, x.numel()), rng.normal(0.0, 0.02, p.numel()), 0.7]
+    values.append(rng.normal(0.0, 1.0, lam.numel()))
+    ours, theirs = np.array(hess_lag(*values)), np.array(reference(*values))
+    assert np.abs(theirs).max() > 1e-3
+    np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9 * np.abs(theirs).max())
 
 
 @pytest.fixture(scope="module")
