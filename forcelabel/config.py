@@ -28,7 +28,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from forcelabel.contact_law import ContactLawConfig
+from forcelabel.contact_law import COEFFICIENTS, ContactLawConfig
 from forcelabel.kinematics import FilterConfig
 
 
@@ -59,11 +59,26 @@ class SolverConfig:
         truth, N·m, box lift (c) 3 s / squat (a) 5.5 s): 1e-4 → 65 / 2.7; 1e-3 → 22.5 / 2.4;
         1e-2 → 4.9 / 1.9 but two of the squat's four windows stop at ``max_iter``.
     w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
+    smooth_coefficients : which coefficients that change is penalised for (names from
+        ``kappa, delta, rho, mu``). Each one couples every point's variable across frames, and
+        that coupling, not the per-frame work, sizes IPOPT's factorisation. Measured
+        (``pipelines/validate.py``, solve time and joint-torque RMSE, box lift (c) 3 s /
+        squat (a) 5.5 s): all four 22.4 s / 33.1 s, 22.5 / 2.4 N·m; ``kappa, rho`` 12.2 / 21.6
+        s, 18.9 / 1.0 N·m; ``kappa`` 8.9 / 19.6 s, 17.9 / 1.0 N·m; none 8.5 / 24 s with a
+        squat window at ``max_iter`` (its flat directions are left to the 1e-5 prior). Ground
+        and hand forces agree within 0.01 % of body weight across these.
     w_prior : weight of the coefficients' distance from their priors (coefficients / priors).
         The residual weights must dominate: measured on a simulated squat, root weights 1
         with prior 1e-4 left 0.5–0.9 % of body weight unexplained after 100 iterations;
         1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
+    prior_target : where the prior term pulls each coefficient ``(κ, δ, ρ, μ)``, as a multiple
+        of its prior. Friction is pulled to 0, so it only exists where the motion needs it: at
+        its prior, ρ alone makes 10 N of static friction at every touching point (ρ·d0), and
+        keeping it was cheaper for the solve than the joint torques of carrying it. Measured
+        (``pipelines/validate.py``; (1, 1, 1, 1) → (1, 1, 0, 0)): box push (d) 4.5 s, hand force
+        RMSE 65 → 48 % of the box weight, joint torques 369 → 20 N·m; squat (a) 5.5 s solve
+        19.6 → 6.4 s, box lift (c) 3 s 8.9 → 7.9 s, both equally accurate.
     mu_max : upper bound of μ.
     expand : expand the window NLP's cost, constraints and their derivatives to CasADi SX
         (the Hessian is built per frame either way, see :mod:`forcelabel.solve`). Measured on a
@@ -82,12 +97,14 @@ class SolverConfig:
     w_object: float = 1e3
     w_joint_torque: float = 1e-3
     w_smooth: float = 1e-3
+    smooth_coefficients: tuple = ("kappa",)
     w_prior: float = 1e-5
     kappa_prior: float = 2.0e4
     delta_prior: float = 2.0e2
     rho_prior: float = 1.0e3
     mu_prior: float = 0.5
     mu_max: float = 2.0
+    prior_target: tuple = (1.0, 1.0, 0.0, 0.0)
     expand: bool = False
     ipopt: dict = field(
         default_factory=lambda: {
@@ -102,6 +119,23 @@ class SolverConfig:
             "warm_start_mult_bound_push": 1e-6,
         }
     )
+
+    def __post_init__(self) -> None:
+        smoothed = tuple(self.smooth_coefficients)
+        unknown = sorted(set(smoothed) - set(COEFFICIENTS))
+        if unknown or len(set(smoothed)) != len(smoothed):
+            raise ValueError(
+                f"config [solver]: smooth_coefficients must be distinct names from {COEFFICIENTS}, "
+                f"got {list(smoothed)}"
+            )
+        object.__setattr__(self, "smooth_coefficients", smoothed)
+        target = tuple(float(v) for v in self.prior_target)
+        if len(target) != len(COEFFICIENTS) or min(target) < 0:
+            raise ValueError(
+                f"config [solver]: prior_target must be {len(COEFFICIENTS)} numbers >= 0 "
+                f"(one per coefficient {COEFFICIENTS}), got {list(self.prior_target)}"
+            )
+        object.__setattr__(self, "prior_target", target)
 
 
 @dataclass(frozen=True)

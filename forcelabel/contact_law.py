@@ -57,6 +57,8 @@ import casadi as ca
 import numpy as np
 
 CONTACT_MODELS = ("interphys", "physpt")
+COEFFICIENTS = ("kappa", "delta", "rho", "mu")
+"""The coefficients of a point, in their order in a row of ``A`` or ``B``."""
 KINETIC_GATES = ("hand", "all", "none")
 CONTACT_GROUPS = ("scene", "hand", "object_scene")
 """Which pair a point belongs to: human–scene, hand–object, or object–scene (points fixed on

@@ -7,9 +7,12 @@ per point, :mod:`forcelabel.contact_law`). Objective (residuals normalised by bo
 ``W = m g``, or the object's weight, so every weight is dimensionless):
 
     w_rf ‖r_root,force / W‖² + w_rt ‖r_root,torque / (W·1 m)‖² + w_obj ‖r_obj / W_obj‖²
-    + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − 1‖² + w_smooth ‖x_t − x_{t−1}‖²
+    + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − x̄‖² + w_smooth ‖x_t,S − x_{t−1},S‖²
 
-with ``x`` the coefficients divided by their priors, and
+with ``x`` the coefficients divided by their priors, ``x̄`` where the prior pulls them
+(``prior_target``: κ, δ to their priors, friction to 0), ``S`` the smoothed coefficients
+(``smooth_coefficients``, by default κ only: see :class:`forcelabel.config.SolverConfig` for
+what each costs), and
 
 - ``r_root = (M q̈ + C + G)_root − Σ_c (p_c − p_pelvis) × λ_c, λ_c`` — the six unactuated rows;
 - ``r_obj = (M q̈ + C + G)_obj − Σ_hand (x_c − o) × (−λ_c), −λ_c`` — Newton's third law;
@@ -28,7 +31,11 @@ itself and 1.43 s with the joint torques lifted as variables too.
 Structure: the sequence is cut into overlapping windows of a fixed number of frames; one IPOPT
 solver is built per window shape (all data are parameters) and cached, so every window and
 every sequence of that shape reuse it; each window starts from the previous one's solution
-where they overlap. Solves are deterministic.
+where they overlap. Solves are deterministic. What IPOPT factorises is one frame's dense
+block (its forces are coupled through the root, object and joint-torque terms) per frame, and
+the smoothness term chains the frames: its size decides the factorisation's cost, measured
+5–7 ms per frame and iteration with all four coefficients smoothed, 1.1 ms with κ only, 0.6 ms
+with none (20- and 60-frame windows of 38 points).
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ import casadi as ca
 import numpy as np
 
 from forcelabel.config import Config, SolverConfig
-from forcelabel.contact_law import CONTACT_GROUPS, contact_force_function
+from forcelabel.contact_law import COEFFICIENTS, CONTACT_GROUPS, contact_force_function
 
 GEOMETRY_WIDTH = 12
 """Law inputs per point and frame: p_rel (3), normal (3), v_rel (3), friction source (3)."""
@@ -180,7 +187,7 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     cost = (
         s.w_root_force * ca.sumsqr(r_force)
         + s.w_root_torque * ca.sumsqr(r_torque)
-        + s.w_prior * ca.sumsqr(x - 1.0)
+        + s.w_prior * ca.sumsqr(x - ca.repmat(ca.DM(s.prior_target), C, 1))
     )
     if s.w_joint_torque > 0:
         # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L_h) / W point-major.
@@ -228,17 +235,17 @@ def _frame_hessian(cost_fn: ca.Function, g_fn: ca.Function) -> ca.Function:
     return ca.Function("frame_hessian", [v, p, sigma, lam], [ca.triu(ca.hessian(lagrangian, v)[0])])
 
 
-def _smoothness_hessian(num_frames: int, nvf: int, nx: int, weight: float) -> ca.DM:
-    """Upper triangle of the Hessian of ``weight · Σ_t ‖x_t − x_{t−1}‖²`` over the window's
-    variables (frame-major, ``nvf`` per frame, the first ``nx`` of them coefficients)."""
-    index = np.arange(num_frames)[:, None] * nvf + np.arange(nx)[None, :]  # (T, nx)
+def _smoothness_hessian(num_frames: int, nvf: int, rows: list[int], weight: float) -> ca.DM:
+    """Upper triangle of the Hessian of ``weight · Σ_t ‖x_t[rows] − x_{t−1}[rows]‖²`` over the
+    window's variables (frame-major, ``nvf`` per frame)."""
+    index = np.arange(num_frames)[:, None] * nvf + np.asarray(rows)[None, :]  # (T, R)
     inner = (np.arange(num_frames) > 0).astype(float) + (np.arange(num_frames) < num_frames - 1)
-    diagonal = np.repeat(2.0 * weight * inner, nx)
-    rows = np.concatenate([index.ravel(), index[:-1].ravel()])
-    cols = np.concatenate([index.ravel(), index[1:].ravel()])
+    diagonal = np.repeat(2.0 * weight * inner, len(rows))
+    row = np.concatenate([index.ravel(), index[:-1].ravel()])  # row ≤ column: upper
+    col = np.concatenate([index.ravel(), index[1:].ravel()])
     vals = np.concatenate([diagonal, np.full(index[1:].size, -2.0 * weight)])
     n = num_frames * nvf
-    return ca.DM.triplet(rows.tolist(), cols.tolist(), ca.DM(vals), n, n)
+    return ca.DM.triplet(row.tolist(), col.tolist(), ca.DM(vals), n, n)
 
 
 def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
@@ -256,9 +263,12 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
     P = ca.MX.sym("P", cost_fn.size1_in(2), W)
     Xs, Ls = V[:nx, :], V[nx:, :]
     smooth = cfg.solver.w_smooth if W > 1 else 0.0
+    kept = [COEFFICIENTS.index(name) for name in cfg.solver.smooth_coefficients]
+    rows = [4 * c + k for c in range(C) for k in kept]
+    smooth = smooth if rows else 0.0
     cost = ca.sum2(cost_fn.map(W)(Xs, Ls, P))
     if smooth > 0:
-        cost = cost + smooth * ca.sumsqr(Xs[:, 1:] - Xs[:, :-1])
+        cost = cost + smooth * ca.sumsqr(Xs[rows, 1:] - Xs[rows, :-1])
     g = ca.vec(g_fn.map(W)(Xs, Ls, P))
     sigma = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", g.numel())
@@ -267,7 +277,7 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
     )
     hessian = ca.diagcat(*ca.horzsplit(blocks, nx + nl))
     if smooth > 0:
-        hessian = hessian + sigma * _smoothness_hessian(W, nx + nl, nx, smooth)
+        hessian = hessian + sigma * _smoothness_hessian(W, nx + nl, rows, smooth)
     hess_lag = ca.Function("nlp_hess_l", [ca.vec(V), ca.vec(P), sigma, lam_g], [hessian])
     return {"x": ca.vec(V), "p": ca.vec(P), "f": cost, "g": g}, hess_lag
 

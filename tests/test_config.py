@@ -11,12 +11,14 @@ def test_toml_round_trip_and_defaults(tmp_path):
     path = tmp_path / "cfg.toml"
     path.write_text(
         '[filter]\nwindow_frames = 9\n[contact_law]\nmodel = "physpt"\n'
-        "[solver]\nw_root_force = 10.0\n[solver.ipopt]\nmax_iter = 50\n"
+        "[solver]\nw_root_force = 10.0\nsmooth_coefficients = [\"kappa\", \"mu\"]\n"
+        "[solver.ipopt]\nmax_iter = 50\n"
     )
     cfg = Config.from_toml(path)
     assert cfg.filter.window_frames == 9 and cfg.filter.poly_order == 4
     assert cfg.contact_law.model == "physpt"
     assert cfg.solver.w_root_force == 10.0 and cfg.solver.ipopt == {"max_iter": 50}
+    assert cfg.solver.smooth_coefficients == ("kappa", "mu")
     assert Config.from_dict(cfg.to_dict()) == cfg
     assert cfg.digest() == Config.from_dict(cfg.to_dict()).digest() != Config().digest()
 
@@ -28,6 +30,7 @@ def test_toml_round_trip_and_defaults(tmp_path):
         ("[solver]\nw_root = 1.0\n", "unknown key"),
         ("[filter]\nwindow_frames = 8\n", "odd"),
         ("[contact_law\n", "not valid TOML"),
+        ('[solver]\nsmooth_coefficients = ["kapa"]\n', "smooth_coefficients"),
     ],
 )
 def test_bad_config_is_a_clear_error(tmp_path, text, word):

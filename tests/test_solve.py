@@ -9,6 +9,7 @@ import pytest
 
 from forcelabel.cli import EXIT_BAD_INPUT, main
 from forcelabel.config import Config, SolverConfig
+from forcelabel.contact_law import COEFFICIENTS
 from forcelabel.label_store import array_shapes
 from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import WindowShape, window_nlp, window_starts
@@ -33,13 +34,15 @@ def test_windows_cover_every_frame_with_fixed_length(T, W, overlap):
     assert all(b - a <= W - overlap for a, b in zip(starts, starts[1:]))
 
 
-def test_window_hessian_is_casadis_over_the_whole_window():
+@pytest.mark.parametrize("smoothed", [(), ("kappa",), ("rho", "mu"), COEFFICIENTS])
+def test_window_hessian_is_casadis_over_the_whole_window(smoothed):
     """Our per-frame Hessian plus the smoothness term equals CasADi's own Lagrangian Hessian
     of the window NLP, at a random point with every contact group and an object."""
     import casadi as ca
 
     shape = WindowShape(num_frames=3, num_scene=2, num_hand=2, has_object=True, num_obj_scene=1)
-    nlp, hess_lag = window_nlp(shape, Config())
+    cfg = Config(solver=SolverConfig(smooth_coefficients=smoothed))
+    nlp, hess_lag = window_nlp(shape, cfg)
     x, p = nlp["x"], nlp["p"]
     sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", nlp["g"].numel())
     lagrangian = sigma * nlp["f"] + ca.dot(lam, nlp["g"])
