@@ -1,10 +1,10 @@
 """The training loader: windows, filters, items against their spec, normalisation, workers.
 
 The stores are real labels: four short synthetic standing sequences (arms swinging) labelled
-by :func:`label_sequence` (one solver build, ~20 s, shared by every sequence and, through
+by :func:`label_sequence` (one solver build, ~1 s, shared by every sequence and, through
 :func:`labelled_cases`, by ``test_train`` and ``test_dyn_loss``). Three of them carry an object
 track (a box moving in front of the body) written with object label keys at their shapes (a
-solve with an object takes ~20 s more; the loader only needs the keys and the object pose).
+solve with an object takes longer; the loader only needs the keys and the object pose).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Seeing the labels (#7): ``plot``, ``render`` and ``report``, headless.
 
-Fixtures: one real labelled standing sequence (the first solve builds a solver, ~10 s, shared
+Fixtures: one real labelled standing sequence (the first solve builds a solver, ~1 s, shared
 by the module), a labels ``.npz`` of it, a store of two sequences (that one and a box
 sequence whose object arrays are synthetic but geometrically consistent), a fake
 ``manifest.json``, and labels with forces we set (zero scene forces, …) to check what the
