@@ -25,9 +25,10 @@ point is kept ≥ −1 N (no adhesion).
 Forces are lifted as variables rather than substituting the law into the residuals: measured
 on a 60-frame window of 30 points (before the per-frame Hessian), 0.68 s and a 13 s build
 lifted, 0.84 s and a 30 s build substituted (same 9 iterations, same solution); with the
-per-frame Hessian and κ smoothed, substituting is no faster either. The joint-torque term enters as the quadratic
-form ``ℓᵀ(G Gᵀ)ℓ − 2 (G b)ᵀℓ`` with ``G Gᵀ`` a parameter: 0.68 s against 1.18 s with ``G``
-itself and 1.43 s with the joint torques lifted as variables too.
+per-frame Hessian (20 frames, all four coefficients smoothed) substituting is no faster
+either. The joint-torque term enters as the quadratic form ``ℓᵀ(G Gᵀ)ℓ − 2 (G b)ᵀℓ`` with
+``G Gᵀ`` a parameter: 0.68 s against 1.18 s with ``G`` itself and 1.43 s with the joint
+torques lifted as variables too.
 
 Structure: the sequence is cut into overlapping windows of a fixed number of frames; one IPOPT
 solver is built per window shape (all data are parameters) and cached, so every window and
