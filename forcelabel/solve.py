@@ -264,10 +264,9 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
     V = ca.MX.sym("V", nx + nl, W)
     P = ca.MX.sym("P", cost_fn.size1_in(2), W)
     Xs, Ls = V[:nx, :], V[nx:, :]
-    smooth = cfg.solver.w_smooth if W > 1 else 0.0
     kept = [COEFFICIENTS.index(name) for name in cfg.solver.smooth_coefficients]
-    rows = [4 * c + k for c in range(C) for k in kept]
-    smooth = smooth if rows else 0.0
+    rows = [4 * c + k for c in range(C) for k in kept]  # smoothed entries of a frame's x
+    smooth = cfg.solver.w_smooth if W > 1 and rows else 0.0
     cost = ca.sum2(cost_fn.map(W)(Xs, Ls, P))
     if smooth > 0:
         cost = cost + smooth * ca.sumsqr(Xs[rows, 1:] - Xs[rows, :-1])
