@@ -16,6 +16,7 @@ __all__ = [
     "SEQ_NPZ_VERSION",
     "SchemaNotFoundError",
     "available_versions",
+    "entry_errors",
     "load_schema",
 ]
 
@@ -93,3 +94,22 @@ def load_schema(name: str, version: int = 1) -> dict[str, Any]:
             f"schema_version={schema.get('schema_version')!r}"
         )
     return schema
+
+
+def entry_errors(entries: dict, dims: dict, dtype_kinds, noun: str) -> list[str]:
+    """What is inconsistent between a schema's entries (keys or datasets, each with ``dtype``
+    and ``shape``) and its dimensions (each optionally ``defined_by`` an entry): unknown dtype
+    kinds, undeclared dimensions, dimensions defined by no ``noun``."""
+    errors = []
+    for key, spec in entries.items():
+        if spec["dtype"] not in dtype_kinds:
+            errors.append(f"{key}: unknown dtype kind {spec['dtype']!r}")
+        errors += [
+            f"{key}: undeclared dimension {d!r}"
+            for d in spec["shape"]
+            if not (isinstance(d, int) or d in dims)
+        ]
+    for name, dim in dims.items():
+        if "defined_by" in dim and dim["defined_by"] not in entries:
+            errors.append(f"dim {name}: defined_by {dim['defined_by']!r} is not a {noun}")
+    return errors

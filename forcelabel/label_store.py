@@ -62,7 +62,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from data_schema import LABELS_H5_VERSION, load_schema
+from data_schema import LABELS_H5_VERSION, entry_errors, load_schema
 from forcelabel.errors import ForceLabelError
 
 __all__ = [
@@ -123,20 +123,12 @@ def _schema(version: int = LABELS_H5_VERSION) -> dict[str, Any]:
     """The ``labels_h5`` schema, checked for internal consistency (a broken schema is a bug)."""
     schema = load_schema("labels_h5", version)
     datasets, dims = schema["datasets"], schema["dims"]
-    errors = []
-    for key, spec in datasets.items():
-        if spec["dtype"] not in schema["dtype_kinds"]:
-            errors.append(f"{key}: unknown dtype kind {spec['dtype']!r}")
-        if spec["source"] not in ("labels", "motion", "object"):
-            errors.append(f"{key}: unknown source {spec['source']!r}")
-        errors += [
-            f"{key}: undeclared dimension {d!r}"
-            for d in spec["shape"]
-            if not (isinstance(d, int) or d in dims)
-        ]
-    for name, dim in dims.items():
-        if dim["defined_by"] not in datasets:
-            errors.append(f"dim {name}: defined_by {dim['defined_by']!r} is not a dataset")
+    errors = entry_errors(datasets, dims, schema["dtype_kinds"], "dataset")
+    errors += [
+        f"{key}: unknown source {spec['source']!r}"
+        for key, spec in datasets.items()
+        if spec["source"] not in ("labels", "motion", "object")
+    ]
     for group in schema["groups"]:
         errors += [
             f"group {group['name']}: {k!r} is not a dataset"

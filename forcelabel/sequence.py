@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from data_schema import SEQ_NPZ_VERSION, load_schema
+from data_schema import SEQ_NPZ_VERSION, entry_errors, load_schema
 from forcelabel.errors import SequenceError
 from forcelabel.skeleton import NUM_BODY_JOINTS
 
@@ -185,22 +185,14 @@ def _schema(version: int = SEQ_NPZ_VERSION) -> dict[str, Any]:
     """The ``seq_npz`` schema, checked for internal consistency (a broken schema is a bug)."""
     schema = load_schema("seq_npz", version)
     keys, dims = schema["keys"], schema["dims"]
-    errors = []
+    errors = entry_errors(keys, dims, _DTYPE_KINDS, "key")
     for key, spec in keys.items():
-        if spec["dtype"] not in _DTYPE_KINDS:
-            errors.append(f"{key}: unknown dtype kind {spec['dtype']!r}")
-        for d in spec["shape"]:
-            if not (isinstance(d, int) or d in dims):
-                errors.append(f"{key}: undeclared dimension {d!r}")
         for check in spec["checks"]:
             if check["kind"] not in _CHECK_KINDS:
                 errors.append(f"{key}: unknown check {check['kind']!r}")
             bound = check.get("max_exclusive")
             if isinstance(bound, str) and bound not in dims:
                 errors.append(f"{key}: index bound {bound!r} is not a dimension")
-    for name, dim in dims.items():
-        if "defined_by" in dim and dim["defined_by"] not in keys:
-            errors.append(f"dim {name}: defined_by {dim['defined_by']!r} is not a key")
     for rule in schema["exclusive"]:
         errors += [
             f"exclusive: {k!r} is not a key"

@@ -695,3 +695,21 @@ def test_fuzz_read_never_crashes(tmp_path, ops, damage, in_memory_extra):
         assert s.pose_body.shape == (s.num_frames, 69)
         assert s.root_pos_m.shape == (s.num_frames, 3)
         assert np.isfinite(s.root_pos_m).all()
+
+
+def test_schema_entry_errors_name_every_inconsistency():
+    """The shared consistency check of both schemas: shipped schemas pass, and each kind of
+    break is named with the entry it is in."""
+    from data_schema import entry_errors, load_schema
+
+    for name, entries in (("seq_npz", "keys"), ("labels_h5", "datasets")):
+        schema = load_schema(name)
+        kinds = ("float", "int", "bool", "str")
+        assert entry_errors(schema[entries], schema["dims"], kinds, "entry") == []
+    entries = {"a": {"dtype": "complex", "shape": ["T", 3, "Q"]}}
+    errors = entry_errors(entries, {"T": {"defined_by": "b"}}, ("float",), "key")
+    assert errors == [
+        "a: unknown dtype kind 'complex'",
+        "a: undeclared dimension 'Q'",
+        "dim T: defined_by 'b' is not a key",
+    ]
