@@ -14,6 +14,7 @@ problem with the dataset as a whole (a missing or unreadable file) raises
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,3 +55,22 @@ class SequenceItem:
             digest.update(f"{key}|{value.dtype.str}|{value.shape}|".encode())
             digest.update(value.tobytes())
         return digest.hexdigest()
+
+
+def missing_items(
+    wanted: Iterable[str],
+    found: set[str] | dict,
+    count: int,
+    limit: int | None,
+    source: str,
+    describe: Callable[[str], str],
+) -> Iterator[SequenceItem]:
+    """Error items for the requested names (``only=``) the dataset does not have, after
+    ``count`` items already yielded and within ``limit``; ``describe(name)`` is the message."""
+    for name in wanted:
+        if name in found:
+            continue
+        if limit is not None and count >= limit:
+            return
+        yield SequenceItem(name, None, source, {}, describe(name))
+        count += 1

@@ -67,7 +67,7 @@ import numpy as np
 
 from forcelabel.errors import SequenceError
 from forcelabel.sequence import validate_sequence
-from pipelines.datasets import DatasetError, SequenceItem
+from pipelines.datasets import DatasetError, SequenceItem, missing_items
 from pipelines.object_masses import MassEntry, read_mass_file
 
 __all__ = [
@@ -586,10 +586,6 @@ def _iterate(paths, meshes, masses, wanted, limit) -> Iterator[SequenceItem]:
         del data
     if wanted is not None:
         read = ", ".join(str(p) for p in paths.values())
-        for name in wanted:
-            if name in seen:
-                continue
-            if limit is not None and count >= limit:
-                return
-            yield SequenceItem(name, None, read, {}, f"{name!r}: no such seq_name in {read}")
-            count += 1
+        yield from missing_items(
+            wanted, seen, count, limit, read, lambda name: f"{name!r}: no such seq_name in {read}"
+        )

@@ -133,7 +133,7 @@ from forcelabel.errors import SequenceError
 from forcelabel.geometry.mesh import TriangleMesh
 from forcelabel.sequence import validate_sequence
 from forcelabel.skeleton import PARENTS
-from pipelines.datasets import DatasetError, SequenceItem
+from pipelines.datasets import DatasetError, SequenceItem, missing_items
 from pipelines.object_masses import MassEntry, mass_entries, read_mass_file
 
 __all__ = [
@@ -676,13 +676,9 @@ def _iterate(release, converter, split, wanted, limit, report) -> Iterator[Seque
     if wanted is not None:
         names = {s.name for s in release.segments}
         source = str(release.path["seg_name"])
-        for name in wanted:
-            if name in names:
-                continue
-            if limit is not None and count >= limit:
-                return
-            yield SequenceItem(name, None, source, {}, f"{source}: no segment named {name!r}")
-            count += 1
+        yield from missing_items(
+            wanted, names, count, limit, source, lambda name: f"{source}: no segment named {name!r}"
+        )
 
 
 @dataclass(frozen=True)
