@@ -27,17 +27,20 @@ on a 60-frame window of 30 points (before the per-frame Hessian), 0.68 s and a 1
 lifted, 0.84 s and a 30 s build substituted (same 9 iterations, same solution); with the
 per-frame Hessian (20 frames, all four coefficients smoothed) substituting is no faster
 either. The joint-torque term enters as the quadratic form ``ℓᵀ(G Gᵀ)ℓ − 2 (G b)ᵀℓ`` with
-``G Gᵀ`` a parameter: 0.68 s against 1.18 s with ``G`` itself and 1.43 s with the joint
-torques lifted as variables too.
+``G Gᵀ`` a parameter on its structural pattern (two points interact only if they move a common
+joint: the two legs don't), and the root's and object's residuals are lifted as variables
+with one equality each, so no term of a frame couples every point's force. Measured on a
+10 s box lift (38 points, 60-frame windows): 27 frames/s against 13 with the residuals in the
+cost and a dense ``G Gᵀ`` (the denser form had 0.68 s against 1.18 s with ``G`` itself and
+1.43 s with the joint torques lifted as variables too, on 30 points).
 
 Structure: the sequence is cut into overlapping windows of a fixed number of frames; one IPOPT
 solver is built per window shape (all data are parameters) and cached, so every window and
 every sequence of that shape reuse it; each window starts from the previous one's solution
-where they overlap. Solves are deterministic. What IPOPT factorises is one frame's dense
-block (its forces are coupled through the root, object and joint-torque terms) per frame, and
-the smoothness term chains the frames: its size decides the factorisation's cost, measured
-5–7 ms per frame and iteration with all four coefficients smoothed, 1.1 ms with κ only, 0.6 ms
-with none (20- and 60-frame windows of 38 points).
+where they overlap. Solves are deterministic. The smoothness term chains the frames, and what
+it chains sizes IPOPT's factorisation (measured before the residuals were lifted: 5–7 ms per
+frame and iteration with all four coefficients smoothed, 1.1 ms with κ only, 0.6 ms with
+none, 20- and 60-frame windows of 38 points).
 """
 
 from __future__ import annotations
@@ -72,6 +75,9 @@ class WindowShape:
     num_hand: int
     has_object: bool
     num_obj_scene: int = 0
+    joint_coupling: tuple[bool, ...] | None = None
+    """Row-major (H, H): whether two human points move a common joint (their joint-torque
+    terms interact); None: every pair does."""
 
     @property
     def num_human(self) -> int:
@@ -81,6 +87,16 @@ class WindowShape:
     @property
     def num_points(self) -> int:
         return self.num_human + self.num_obj_scene
+
+    @property
+    def num_residuals(self) -> int:
+        """Residual entries lifted as variables per frame: the root's 6, the object's 6."""
+        return 12 if self.has_object and self.num_points > self.num_scene else 6
+
+    @property
+    def num_vars_frame(self) -> int:
+        """Variables per frame: coefficients (4 C), forces / W (3 C), residuals."""
+        return 7 * self.num_points + self.num_residuals
 
 
 @dataclass(frozen=True)
@@ -117,18 +133,26 @@ class ProblemData:
         return self.tau_id.shape[0]
 
     def window_shape(self, num_frames: int) -> WindowShape:
+        moves = np.any(self.joint_map != 0, axis=(0, 2))  # (H, 69): point moves joint column
+        coupling = (moves.astype(int) @ moves.T.astype(int)) > 0
         return WindowShape(
-            num_frames, self.num_scene, self.num_hand, self.has_object, self.num_obj_scene
+            num_frames,
+            self.num_scene,
+            self.num_hand,
+            self.has_object,
+            self.num_obj_scene,
+            tuple(bool(c) for c in coupling.ravel()),
         )
 
     def frame_parameters(self, start: int, stop: int) -> np.ndarray:
         """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_sizes)."""
         n = stop - start
         G = self.joint_map[start:stop].reshape(n, -1, 69)  # (n, 3C, 69): τ_joint = b − Gᵀ-sum
+        rows, cols_q = _joint_sparsity(self.window_shape(n)).get_triplet()
         cols = [
             self.geometry[start:stop].reshape(n, -1),
             self.lever_root_m[start:stop].reshape(n, -1),
-            np.einsum("tai,tbi->tab", G, G).reshape(n, -1),  # Q = G Gᵀ, m²
+            np.einsum("tai,tbi->tab", G, G)[:, rows, cols_q],  # Q = G Gᵀ, m², its pattern
             np.einsum("tai,ti->ta", G, self.tau_id[start:stop, :69]) / self.weight_N,  # m
             self.tau_id[start:stop],
             self.obj_wrench[start:stop],
@@ -138,9 +162,23 @@ class ProblemData:
         return np.concatenate(cols, axis=1).T
 
 
+@lru_cache(maxsize=32)
+def _joint_sparsity(shape: WindowShape) -> ca.Sparsity:
+    """Pattern of ``Q = G Gᵀ`` (3H, 3H): 3×3 blocks of the point pairs that move a common
+    joint (two feet share none; both hands share the spine)."""
+    H = shape.num_human
+    if shape.joint_coupling is None:
+        coupling = np.ones((H, H), dtype=bool)
+    else:
+        coupling = np.array(shape.joint_coupling, dtype=bool).reshape(H, H)
+    cols, rows = np.nonzero(np.kron(coupling, np.ones((3, 3), dtype=bool)).T)  # column-major
+    return ca.Sparsity.triplet(3 * H, 3 * H, rows.tolist(), cols.tolist())
+
+
 def _param_sizes(shape: WindowShape) -> list[int]:
     C, H, Co = shape.num_points, shape.num_human, shape.num_hand + shape.num_obj_scene
-    return [C * GEOMETRY_WIDTH, H * 3, (3 * H) ** 2, 3 * H, 75, 6, Co * 3, 2]
+    nnz_q = _joint_sparsity(shape).nnz()
+    return [C * GEOMETRY_WIDTH, H * 3, nnz_q, 3 * H, 75, 6, Co * 3, 2]
 
 
 def _priors(cfg: SolverConfig) -> np.ndarray:
@@ -150,14 +188,17 @@ def _priors(cfg: SolverConfig) -> np.ndarray:
 def _frame_functions(shape: WindowShape, cfg: Config):
     """SX functions of one frame: cost and constraints, from (variables, parameters).
 
-    The body and object weights are parameters too, so one solver serves every person and
-    object of the same point counts.
+    A frame's variables are ``(x, ℓ, r)``: scaled coefficients (4 C), forces / W (3 C) and the
+    residuals (root torque and force / W, then the object's torque and force / W_obj), lifted
+    with one equality each so that no cost term couples all points' forces (only the
+    joint-torque term's pattern, :func:`_joint_sparsity`, does). The body and object weights
+    are parameters too, so one solver serves every person and object of the same point counts.
     """
     C, Cs, H = shape.num_points, shape.num_scene, shape.num_human
     s = cfg.solver
     prior = ca.DM(_priors(s))
-    x = ca.SX.sym("x", C * 4)  # scaled coefficients
-    ell = ca.SX.sym("ell", C * 3)  # forces / W
+    v = ca.SX.sym("v", shape.num_vars_frame)
+    x, ell, r = v[: 4 * C], v[4 * C : 7 * C], v[7 * C :]
     p = ca.SX.sym("p", sum(_param_sizes(shape)))
     offsets = np.cumsum([0, *_param_sizes(shape)])
     geo, lever, joint_Q, joint_q, tau_id, obj_wrench, lever_obj, weights = (
@@ -182,29 +223,30 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     g_law = ca.vec(L - force) / weight_N
     g_normal = ca.vec(normal)  # >= -ADHESION_LIMIT_N
     L_h = L[:, :H]  # forces on the human
-    torque = ca.sum2(ca.cross(lev, L_h))
-    total = ca.sum2(L_h)
-    r_torque = (tau_id[69:72] - torque) / weight_N
-    r_force = (tau_id[72:75] - total) / weight_N
+    residuals = [
+        (tau_id[69:72] - ca.sum2(ca.cross(lev, L_h))) / weight_N,  # root torque
+        (tau_id[72:75] - ca.sum2(L_h)) / weight_N,  # root force
+    ]
+    if shape.num_residuals > 6:
+        # On the object: minus the hand forces (third law), plus the scene's forces.
+        L_o = ca.horzcat(-L[:, Cs:H], L[:, H:])
+        lev_o = ca.reshape(lever_obj, 3, C - Cs)
+        residuals.append((obj_wrench[0:3] - ca.sum2(ca.cross(lev_o, L_o))) / obj_weight_N)
+        residuals.append((obj_wrench[3:6] - ca.sum2(L_o)) / obj_weight_N)
+    g_residual = r - ca.vertcat(*residuals)
     cost = (
-        s.w_root_force * ca.sumsqr(r_force)
-        + s.w_root_torque * ca.sumsqr(r_torque)
+        s.w_root_torque * ca.sumsqr(r[0:3])
+        + s.w_root_force * ca.sumsqr(r[3:6])
+        + s.w_object * ca.sumsqr(r[6:])
         + s.w_prior * ca.sumsqr(x - ca.repmat(ca.DM(s.prior_target), C, 1))
     )
     if s.w_joint_torque > 0:
         # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L_h) / W point-major.
-        Q = ca.reshape(joint_Q, 3 * H, 3 * H)
+        Q = ca.SX(_joint_sparsity(shape), joint_Q)
         ell_h = ell[: 3 * H]
         cost = cost + s.w_joint_torque * (ca.bilin(Q, ell_h, ell_h) - 2.0 * ca.dot(joint_q, ell_h))
-    if shape.has_object and C > Cs:
-        # On the object: minus the hand forces (third law), plus the scene's forces.
-        L_o = ca.horzcat(-L[:, Cs:H], L[:, H:])
-        lev_o = ca.reshape(lever_obj, 3, C - Cs)
-        r_obj_t = (obj_wrench[0:3] - ca.sum2(ca.cross(lev_o, L_o))) / obj_weight_N
-        r_obj_f = (obj_wrench[3:6] - ca.sum2(L_o)) / obj_weight_N
-        cost = cost + s.w_object * (ca.sumsqr(r_obj_f) + ca.sumsqr(r_obj_t))
-    cost_fn = ca.Function("frame_cost", [x, ell, p], [cost])
-    g_fn = ca.Function("frame_constraints", [x, ell, p], [ca.vertcat(g_law, g_normal)])
+    cost_fn = ca.Function("frame_cost", [v, p], [cost])
+    g_fn = ca.Function("frame_constraints", [v, p], [ca.vertcat(g_law, g_normal, g_residual)])
     return cost_fn, g_fn
 
 
@@ -219,21 +261,19 @@ class WindowSolver:
     lbg: np.ndarray
     ubg: np.ndarray
     build_s: float
-    num_vars_frame: int
 
 
 def _frame_hessian(cost_fn: ca.Function, g_fn: ca.Function) -> ca.Function:
-    """Upper triangle of one frame's Lagrangian Hessian ``∇²(σ f + λᵀ g)`` in ``(x, ℓ)``.
+    """Upper triangle of one frame's Lagrangian Hessian ``∇²(σ f + λᵀ g)`` in its variables.
 
     SX, built once for one frame and mapped over the window: the window's Hessian is
     block-diagonal in frames apart from the constant smoothness term.
     """
-    nx, nl, npar = cost_fn.size1_in(0), cost_fn.size1_in(1), cost_fn.size1_in(2)
-    v = ca.SX.sym("v", nx + nl)
-    p = ca.SX.sym("p", npar)
+    v = ca.SX.sym("v", cost_fn.size1_in(0))
+    p = ca.SX.sym("p", cost_fn.size1_in(1))
     sigma = ca.SX.sym("sigma")
     lam = ca.SX.sym("lam", g_fn.size1_out(0))
-    lagrangian = sigma * cost_fn(v[:nx], v[nx:], p) + ca.dot(lam, g_fn(v[:nx], v[nx:], p))
+    lagrangian = sigma * cost_fn(v, p) + ca.dot(lam, g_fn(v, p))
     return ca.Function("frame_hessian", [v, p, sigma, lam], [ca.triu(ca.hessian(lagrangian, v)[0])])
 
 
@@ -258,27 +298,25 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
     smoothness term), not CasADi's over the whole window: measured on a 60-frame window of 38
     points, the solver builds in 1.7 s against 54 s, with the same iterates.
     """
-    W, C = shape.num_frames, shape.num_points
+    W, C, nvf = shape.num_frames, shape.num_points, shape.num_vars_frame
     cost_fn, g_fn = _frame_functions(shape, cfg)
-    nx, nl = 4 * C, 3 * C
-    V = ca.MX.sym("V", nx + nl, W)
-    P = ca.MX.sym("P", cost_fn.size1_in(2), W)
-    Xs, Ls = V[:nx, :], V[nx:, :]
+    V = ca.MX.sym("V", nvf, W)
+    P = ca.MX.sym("P", cost_fn.size1_in(1), W)
     kept = [COEFFICIENTS.index(name) for name in cfg.solver.smooth_coefficients]
     rows = [4 * c + k for c in range(C) for k in kept]  # smoothed entries of a frame's x
     smooth = cfg.solver.w_smooth if W > 1 and rows else 0.0
-    cost = ca.sum2(cost_fn.map(W)(Xs, Ls, P))
+    cost = ca.sum2(cost_fn.map(W)(V, P))
     if smooth > 0:
-        cost = cost + smooth * ca.sumsqr(Xs[rows, 1:] - Xs[rows, :-1])
-    g = ca.vec(g_fn.map(W)(Xs, Ls, P))
+        cost = cost + smooth * ca.sumsqr(V[rows, 1:] - V[rows, :-1])
+    g = ca.vec(g_fn.map(W)(V, P))
     sigma = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", g.numel())
     blocks = _frame_hessian(cost_fn, g_fn).map(W)(
         V, P, ca.repmat(sigma, 1, W), ca.reshape(lam_g, -1, W)
     )
-    hessian = ca.diagcat(*ca.horzsplit(blocks, nx + nl))
+    hessian = ca.diagcat(*ca.horzsplit(blocks, nvf))
     if smooth > 0:
-        hessian = hessian + sigma * _smoothness_hessian(W, nx + nl, rows, smooth)
+        hessian = hessian + sigma * _smoothness_hessian(W, nvf, rows, smooth)
     hess_lag = ca.Function("nlp_hess_l", [ca.vec(V), ca.vec(P), sigma, lam_g], [hessian])
     return {"x": ca.vec(V), "p": ca.vec(P), "f": cost, "g": g}, hess_lag
 
@@ -289,7 +327,6 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     cfg = Config.from_dict(json.loads(cfg_json))
     start = time.perf_counter()
     W, C = shape.num_frames, shape.num_points
-    nx, nl = 4 * C, 3 * C
     nlp, hess_lag = window_nlp(shape, cfg)
     opts = {
         "ipopt": dict(cfg.solver.ipopt),
@@ -299,12 +336,13 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     }
     solver = ca.nlpsol("force_window", "ipopt", nlp, opts)
     s = cfg.solver
-    lo_x = np.tile([1e-6, 1e-6, 0.0, 0.0], C)
-    hi_x = np.tile([50.0, 50.0, 50.0, s.mu_max / s.mu_prior], C)
-    lo_v = np.concatenate([lo_x, np.full(nl, -np.inf)])
-    hi_v = np.concatenate([hi_x, np.full(nl, np.inf)])
-    lbg_f = np.concatenate([np.zeros(3 * C), np.full(C, -ADHESION_LIMIT_N)])
-    ubg_f = np.concatenate([np.zeros(3 * C), np.full(C, np.inf)])
+    free = np.full(3 * C + shape.num_residuals, np.inf)  # forces and residuals
+    lo_v = np.concatenate([np.tile([1e-6, 1e-6, 0.0, 0.0], C), -free])
+    hi_v = np.concatenate([np.tile([50.0, 50.0, 50.0, s.mu_max / s.mu_prior], C), free])
+    lbg_f = np.concatenate(
+        [np.zeros(3 * C), np.full(C, -ADHESION_LIMIT_N), np.zeros(shape.num_residuals)]
+    )
+    ubg_f = np.concatenate([np.zeros(3 * C), np.full(C, np.inf), np.zeros(shape.num_residuals)])
     return WindowSolver(
         shape,
         solver,
@@ -313,7 +351,6 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
         np.tile(lbg_f, W),
         np.tile(ubg_f, W),
         time.perf_counter() - start,
-        nx + nl,
     )
 
 
@@ -358,9 +395,9 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     shape = data.window_shape(W)
     C = shape.num_points
     built = build_window_solver(shape, json.dumps(cfg.to_dict(), sort_keys=True))
-    nvf = built.num_vars_frame
+    nvf = shape.num_vars_frame
     start_time = time.perf_counter()
-    prior_frame = np.concatenate([np.ones(4 * C), np.zeros(3 * C)])
+    prior_frame = np.concatenate([np.ones(4 * C), np.zeros(nvf - 4 * C)])
     solution = np.tile(prior_frame, (T, 1))  # (T, nvf)
     have = np.zeros(T, dtype=bool)
     result = SolveResult(np.zeros((T, C, 4)))

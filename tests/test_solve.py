@@ -40,7 +40,9 @@ def test_window_hessian_is_casadis_over_the_whole_window(smoothed):
     of the window NLP, at a random point with every contact group and an object."""
     import casadi as ca
 
-    shape = WindowShape(num_frames=3, num_scene=2, num_hand=2, has_object=True, num_obj_scene=1)
+    coupling = np.eye(4, dtype=bool)
+    coupling[2, 3] = coupling[3, 2] = True  # the two hand points share a joint, the feet none
+    shape = WindowShape(3, 2, 2, True, 1, tuple(coupling.ravel().tolist()))
     cfg = Config(solver=SolverConfig(smooth_coefficients=smoothed))
     nlp, hess_lag = window_nlp(shape, cfg)
     x, p = nlp["x"], nlp["p"]
@@ -53,6 +55,25 @@ def test_window_hessian_is_casadis_over_the_whole_window(smoothed):
     ours, theirs = np.array(hess_lag(*values)), np.array(reference(*values))
     assert np.abs(theirs).max() > 1e-3
     np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9 * np.abs(theirs).max())
+
+
+def test_joint_coupling_follows_the_kinematic_tree(standing_labels):
+    """Points on different legs move no common joint, so their joint-torque terms don't
+    interact (the pattern of ``Q``); points on one leg do, and so do the two palms (the spine)."""
+    from forcelabel.labeling import _problem, prepare_stages
+
+    seq = standing_labels[0]
+    stages = prepare_stages(seq, CFG, None)
+    names = list(stages.scene_in.names)
+    data = _problem(stages, seq.num_frames)
+    coupling = np.array(data.window_shape(20).joint_coupling).reshape(len(names), len(names))
+    leg = ("heel", "ball", "toe", "thigh")
+    left = [i for i, n in enumerate(names) if n.startswith("left") and any(k in n for k in leg)]
+    right = [i for i, n in enumerate(names) if n.startswith("right") and any(k in n for k in leg)]
+    assert len(left) == len(right) == 6
+    assert not coupling[np.ix_(left, right)].any()
+    assert coupling[np.ix_(left, left)].all() and coupling[np.ix_(right, right)].all()
+    assert coupling[names.index("left_palm"), names.index("right_palm")]
 
 
 @pytest.fixture(scope="module")
