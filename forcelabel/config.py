@@ -49,7 +49,9 @@ class SolverConfig:
     ----------
     window_frames : frames per solve window (one built solver serves every window).
     window_overlap : frames shared by consecutive windows (the later window's values win
-        past the overlap's middle).
+        past the overlap's middle). Measured on a simulated 10 s box lift (38 points, with
+        ``mu_init`` 1e-8), frames/s per core: 20/4 → 74–96, 30/4 → 72–79, 60/10 → 53, with
+        the same forces (0.007 % of body weight) and joint torques within 0.2 N·m.
     w_root_force : weight of the root residual force (normalised by body weight).
     w_root_torque : weight of the root residual torque (by body weight × 1 m).
     w_object : weight of the object's Newton–Euler residual (by the object's weight).
@@ -84,14 +86,19 @@ class SolverConfig:
         (the Hessian is built per frame either way, see :mod:`forcelabel.solve`). Measured on a
         60-frame window of 38 points: no faster evaluations, and a slower build.
     ipopt : IPOPT options passed through unchanged. ``mumps_pivot_order = 5`` (METIS):
-        measured 2.5 s against 12–22 s with MUMPS's other orderings on a 30-frame window,
-        whose default ordering fills the KKT factor. Warm-start options with a small
-        ``mu_init``: every window starts near its solution (the previous window's, or the
-        priors), measured 4 instead of 9–10 iterations a window, 119 against 61 frames/s.
+        measured 3–15× faster than MUMPS's other orderings. Warm-start options with a tiny
+        ``mu_init``: every window starts near its solution (its first frames the previous
+        window's, the rest the last solved frame's coefficients with forces and residuals
+        made consistent with them, :meth:`forcelabel.solve.WindowSolver.consistent`).
+        Measured on the 10 s box lift (20/4 windows): ``mu_init`` 1e-4 → 1e-6 → 1e-8, 273 →
+        147 → 102 iterations, 35 → 62 → 74–96 frames/s, the same forces.
+    retry_ipopt : options over ``ipopt`` for a second solve of a window that did not
+        converge (from the same start; kept if it converges). Measured: with ``mu_init``
+        1e-8 one window in tens stops at the iteration limit, and succeeds from 1e-4.
     """
 
-    window_frames: int = 60
-    window_overlap: int = 10
+    window_frames: int = 20
+    window_overlap: int = 4
     w_root_force: float = 1e3
     w_root_torque: float = 1e3
     w_object: float = 1e3
@@ -114,11 +121,12 @@ class SolverConfig:
             "sb": "yes",
             "mumps_pivot_order": 5,
             "warm_start_init_point": "yes",
-            "mu_init": 1e-4,
+            "mu_init": 1e-8,
             "warm_start_bound_push": 1e-6,
             "warm_start_mult_bound_push": 1e-6,
         }
     )
+    retry_ipopt: dict = field(default_factory=lambda: {"mu_init": 1e-4})
 
     def __post_init__(self) -> None:
         smoothed = tuple(self.smooth_coefficients)

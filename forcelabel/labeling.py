@@ -240,6 +240,7 @@ def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) 
         "solver": {
             "status": result.status,
             "iterations": result.iterations,
+            "retried_windows": result.retried,
             "converged": result.converged,
             "solve_s": result.wall_s,
             "build_s": result.build_s,

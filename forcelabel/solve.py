@@ -75,7 +75,7 @@ class WindowShape:
     num_hand: int
     has_object: bool
     num_obj_scene: int = 0
-    joint_coupling: tuple[bool, ...] | None = None
+    joint_coupling: tuple[bool, ...] | None = field(default=None, repr=False)
     """Row-major (H, H): whether two human points move a common joint (their joint-torque
     terms interact); None: every pair does."""
 
@@ -261,6 +261,34 @@ class WindowSolver:
     lbg: np.ndarray
     ubg: np.ndarray
     build_s: float
+    frame_constraints: ca.Function
+    """One frame's constraints (v, p) → g: the law's, the normal forces', the residuals'."""
+
+    def solve(self, v0: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, str, int]:
+        """Solve one window from ``v0`` (W, nvf) with ``params`` (P, W): the solution (W,
+        nvf), IPOPT's return status and its iteration count."""
+        out = self.solver(
+            x0=v0.reshape(-1),  # frame-major = column-major vec of V (nvf, W)
+            p=params.reshape(-1, order="F"),
+            lbx=self.lbx,
+            ubx=self.ubx,
+            lbg=self.lbg,
+            ubg=self.ubg,
+        )
+        stats = self.solver.stats()
+        x = np.asarray(out["x"]).reshape(v0.shape)
+        return x, stats["return_status"], int(stats["iter_count"])
+
+    def consistent(self, v: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Frames ``v`` (n, nvf) with their forces set to the law's at their coefficients and
+        their residuals to what those forces leave (``params`` (P, n)): a start that meets
+        every equality (both are linear with unit coefficient in what they set)."""
+        C, n = self.shape.num_points, v.shape[0]
+        g = self.frame_constraints.map(n)
+        v = v.copy()
+        v[:, 4 * C : 7 * C] -= np.asarray(g(v.T, params))[: 3 * C].T
+        v[:, 7 * C :] -= np.asarray(g(v.T, params))[4 * C :].T
+        return v
 
 
 def _frame_hessian(cost_fn: ca.Function, g_fn: ca.Function) -> ca.Function:
@@ -290,18 +318,21 @@ def _smoothness_hessian(num_frames: int, nvf: int, rows: list[int], weight: floa
     return ca.DM.triplet(row.tolist(), col.tolist(), ca.DM(vals), n, n)
 
 
-def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
+def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, dict[str, ca.Function]]:
     """The window NLP (``x``, ``p``, ``f``, ``g``; variables and parameters frame-major) and
-    the upper triangle of its Lagrangian Hessian as a function of (x, p, σ, λ_g).
+    its derivatives for IPOPT: ``jac_g`` (x, p) → (g, ∂g/∂x) and ``hess_lag`` (x, p, σ, λ_g)
+    → the upper triangle of the Lagrangian Hessian.
 
-    The Hessian is ours (:func:`_frame_hessian` mapped over the frames, plus the constant
+    Both are ours, built for one frame (SX) and mapped over the frames (plus the constant
     smoothness term), not CasADi's over the whole window: measured on a 60-frame window of 38
-    points, the solver builds in 1.7 s against 54 s, with the same iterates.
+    points, the Hessian so made builds the solver in 1.7 s against 54 s with the same iterates,
+    and the Jacobian so made takes 0.05 s of a solve's evaluations against 0.39 s.
     """
     W, C, nvf = shape.num_frames, shape.num_points, shape.num_vars_frame
     cost_fn, g_fn = _frame_functions(shape, cfg)
     V = ca.MX.sym("V", nvf, W)
     P = ca.MX.sym("P", cost_fn.size1_in(1), W)
+    x, p = ca.vec(V), ca.vec(P)
     kept = [COEFFICIENTS.index(name) for name in cfg.solver.smooth_coefficients]
     rows = [4 * c + k for c in range(C) for k in kept]  # smoothed entries of a frame's x
     smooth = cfg.solver.w_smooth if W > 1 and rows else 0.0
@@ -309,6 +340,13 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
     if smooth > 0:
         cost = cost + smooth * ca.sumsqr(V[rows, 1:] - V[rows, :-1])
     g = ca.vec(g_fn.map(W)(V, P))
+    v1, p1 = ca.SX.sym("v", nvf), ca.SX.sym("p", cost_fn.size1_in(1))
+    g1 = g_fn(v1, p1)
+    frame_jac = ca.Function("frame_jacobian", [v1, p1], [g1, ca.jacobian(g1, v1)])
+    g_cols, jac_blocks = frame_jac.map(W)(V, P)
+    jac_g = ca.Function(
+        "nlp_jac_g", [x, p], [ca.vec(g_cols), ca.diagcat(*ca.horzsplit(jac_blocks, nvf))]
+    )
     sigma = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", g.numel())
     blocks = _frame_hessian(cost_fn, g_fn).map(W)(
@@ -317,8 +355,8 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, ca.Function]:
     hessian = ca.diagcat(*ca.horzsplit(blocks, nvf))
     if smooth > 0:
         hessian = hessian + sigma * _smoothness_hessian(W, nvf, rows, smooth)
-    hess_lag = ca.Function("nlp_hess_l", [ca.vec(V), ca.vec(P), sigma, lam_g], [hessian])
-    return {"x": ca.vec(V), "p": ca.vec(P), "f": cost, "g": g}, hess_lag
+    hess_lag = ca.Function("nlp_hess_l", [x, p, sigma, lam_g], [hessian])
+    return {"x": x, "p": p, "f": cost, "g": g}, {"jac_g": jac_g, "hess_lag": hess_lag}
 
 
 @lru_cache(maxsize=8)
@@ -327,12 +365,12 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     cfg = Config.from_dict(json.loads(cfg_json))
     start = time.perf_counter()
     W, C = shape.num_frames, shape.num_points
-    nlp, hess_lag = window_nlp(shape, cfg)
+    nlp, derivatives = window_nlp(shape, cfg)
     opts = {
         "ipopt": dict(cfg.solver.ipopt),
         "print_time": False,
         "expand": cfg.solver.expand,
-        "hess_lag": hess_lag,
+        **derivatives,
     }
     solver = ca.nlpsol("force_window", "ipopt", nlp, opts)
     s = cfg.solver
@@ -351,6 +389,7 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
         np.tile(lbg_f, W),
         np.tile(ubg_f, W),
         time.perf_counter() - start,
+        _frame_functions(shape, cfg)[1],
     )
 
 
@@ -373,7 +412,8 @@ class SolveResult:
     ----------
     coeff : (T, C, 4) ``(κ, δ, ρ, μ)`` of every point (groups as in :class:`WindowShape`);
         the forces are the law's at these coefficients (:func:`forcelabel.contact_law.evaluate`).
-    status : IPOPT ``return_status`` per window. iterations : per window.
+    status : IPOPT ``return_status`` per window (the retry's when it succeeded).
+    iterations : per window, a retry's included. retried : windows solved a second time.
     converged : every window succeeded. wall_s : solve time (s). build_s : solver build (s).
     """
 
@@ -383,6 +423,14 @@ class SolveResult:
     converged: bool = True
     wall_s: float = 0.0
     build_s: float = 0.0
+    retried: list[int] = field(default_factory=list)
+
+
+def _retry_config_json(cfg: Config) -> str:
+    """The configuration of the retry solver: ``ipopt`` updated by ``retry_ipopt``."""
+    values = cfg.to_dict()
+    values["solver"]["ipopt"] = {**values["solver"]["ipopt"], **values["solver"]["retry_ipopt"]}
+    return json.dumps(values, sort_keys=True)
 
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -409,18 +457,20 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
         last = solution[s0 - 1 + int(have[s0 : s0 + W].sum())] if k > 0 else prior_frame
         x0 = np.where(have[frames, None], solution[frames], last[None, :])
         params = data.frame_parameters(s0, s0 + W)
-        out = built.solver(
-            x0=x0.reshape(-1),  # frame-major = column-major vec of V (nvf, W)
-            p=params.reshape(-1, order="F"),
-            lbx=built.lbx,
-            ubx=built.ubx,
-            lbg=built.lbg,
-            ubg=built.ubg,
-        )
-        stats = built.solver.stats()
-        result.status.append(stats["return_status"])
-        result.iterations.append(int(stats["iter_count"]))
-        x = np.asarray(out["x"]).reshape(W, nvf)
+        new = ~have[frames]
+        x0[new] = built.consistent(x0[new], params[:, new])
+        x, status, iterations = built.solve(x0, params)
+        if status not in SUCCESS and cfg.solver.retry_ipopt:
+            # A window that did not converge: once more from the same start, with the
+            # retry's options (by default the barrier starting higher), the better one kept.
+            retry = build_window_solver(shape, _retry_config_json(cfg))
+            x_r, status_r, iterations_r = retry.solve(x0, params)
+            result.retried.append(k)
+            iterations += iterations_r
+            if status_r in SUCCESS:
+                x, status = x_r, status_r
+        result.status.append(status)
+        result.iterations.append(iterations)
         # Frames past the middle of the overlap with the previous window belong to this one.
         first = s0 if k == 0 else s0 + (starts[k - 1] + W - s0) // 2
         solution[first : s0 + W] = x[first - s0 :]

@@ -35,26 +35,33 @@ def test_windows_cover_every_frame_with_fixed_length(T, W, overlap):
 
 
 @pytest.mark.parametrize("smoothed", [(), ("kappa",), ("rho", "mu"), COEFFICIENTS])
-def test_window_hessian_is_casadis_over_the_whole_window(smoothed):
-    """Our per-frame Hessian plus the smoothness term equals CasADi's own Lagrangian Hessian
-    of the window NLP, at a random point with every contact group and an object."""
+def test_window_derivatives_are_casadis_over_the_whole_window(smoothed):
+    """Our per-frame constraint Jacobian, and Hessian plus the smoothness term, equal CasADi's
+    own of the window NLP, at a random point with every contact group and an object."""
     import casadi as ca
 
     coupling = np.eye(4, dtype=bool)
     coupling[2, 3] = coupling[3, 2] = True  # the two hand points share a joint, the feet none
     shape = WindowShape(3, 2, 2, True, 1, tuple(coupling.ravel().tolist()))
     cfg = Config(solver=SolverConfig(smooth_coefficients=smoothed))
-    nlp, hess_lag = window_nlp(shape, cfg)
+    nlp, derivatives = window_nlp(shape, cfg)
     x, p = nlp["x"], nlp["p"]
     sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", nlp["g"].numel())
     lagrangian = sigma * nlp["f"] + ca.dot(lam, nlp["g"])
-    reference = ca.Function("ref", [x, p, sigma, lam], [ca.triu(ca.hessian(lagrangian, x)[0])])
+    reference = ca.Function(
+        "ref",
+        [x, p, sigma, lam],
+        [ca.triu(ca.hessian(lagrangian, x)[0]), nlp["g"], ca.jacobian(nlp["g"], x)],
+    )
     rng = np.random.default_rng(3)
     values = [rng.uniform(0.2, 2.0, x.numel()), rng.normal(0.0, 0.02, p.numel()), 0.7]
     values.append(rng.normal(0.0, 1.0, lam.numel()))
-    ours, theirs = np.array(hess_lag(*values)), np.array(reference(*values))
-    assert np.abs(theirs).max() > 1e-3
-    np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9 * np.abs(theirs).max())
+    hessian, g, jacobian = (np.array(m) for m in reference(*values))
+    ours = [np.array(derivatives["hess_lag"](*values))]
+    ours += [np.array(m) for m in derivatives["jac_g"](*values[:2])]
+    for mine, theirs in zip(ours, (hessian, g, jacobian)):
+        assert np.abs(theirs).max() > 1e-3
+        np.testing.assert_allclose(mine, theirs, rtol=1e-9, atol=1e-9 * np.abs(theirs).max())
 
 
 def test_joint_coupling_follows_the_kinematic_tree(standing_labels):
@@ -163,3 +170,42 @@ def test_one_built_solver_serves_bodies_of_any_mass():
     assert after.misses == before.misses and after.hits > before.hits
     total = light.arrays["lambda_s"].sum(axis=1)[:, 2]
     np.testing.assert_allclose(total, 55.0 * G, rtol=1e-3)
+
+
+def test_a_window_that_does_not_converge_is_solved_again_with_the_retry_options():
+    """First solves capped at 2 iterations cannot converge; the retry (200) does, and the
+    sequence is then as converged and as physical as a plain solve."""
+    from forcelabel.sequence import validate_sequence
+    from pipelines.synthetic import standing_motion
+
+    seq = validate_sequence(standing_motion(20), "standing")
+    capped = dict(SolverConfig().ipopt, max_iter=2)
+    solver = SolverConfig(window_frames=20, ipopt=capped, retry_ipopt={"max_iter": 200})
+    labels = label_sequence(seq, Config(solver=solver))
+    meta = labels.meta["solver"]
+    assert meta["retried_windows"] == [0] and meta["converged"]
+    total = labels.arrays["lambda_s"].sum(axis=1)[:, 2]
+    np.testing.assert_allclose(total, float(seq.body_mass_kg) * G, rtol=1e-3)
+    without = SolverConfig(window_frames=20, ipopt=capped, retry_ipopt={})
+    meta = label_sequence(seq, Config(solver=without)).meta["solver"]
+    assert meta["retried_windows"] == [] and not meta["converged"]
+
+
+def test_new_frames_start_consistent_with_the_law_and_the_residuals():
+    """The warm start of new frames meets every equality: forces are the law's at the start's
+    coefficients, residuals what those forces leave."""
+    from forcelabel.labeling import _problem, prepare_stages
+    from forcelabel.solve import build_window_solver
+
+    seq, _, _ = standing_on_ground(20)
+    data = _problem(prepare_stages(seq, CFG, None), seq.num_frames)
+    shape = data.window_shape(20)
+    built = build_window_solver(shape, json.dumps(CFG.to_dict(), sort_keys=True))
+    C, R, nvf = shape.num_points, shape.num_residuals, shape.num_vars_frame
+    rng = np.random.default_rng(0)
+    v = np.concatenate([rng.uniform(0.5, 1.5, (20, 4 * C)), rng.normal(0, 1, (20, nvf - 4 * C))], 1)
+    params = data.frame_parameters(0, 20)
+    g = np.asarray(built.frame_constraints.map(20)(built.consistent(v, params).T, params))
+    equalities = np.concatenate([g[: 3 * C], g[4 * C :]])
+    assert equalities.shape[0] == 3 * C + R
+    np.testing.assert_allclose(equalities, 0.0, atol=1e-12)
