@@ -48,7 +48,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -132,16 +132,21 @@ class ProblemData:
     def num_frames(self) -> int:
         return self.tau_id.shape[0]
 
-    def window_shape(self, num_frames: int) -> WindowShape:
+    @cached_property
+    def joint_coupling(self) -> tuple[bool, ...]:
+        """Row-major (H, H): whether two human points move a common joint in any frame."""
         moves = np.any(self.joint_map != 0, axis=(0, 2))  # (H, 69): point moves joint column
         coupling = (moves.astype(int) @ moves.T.astype(int)) > 0
+        return tuple(bool(c) for c in coupling.ravel())
+
+    def window_shape(self, num_frames: int) -> WindowShape:
         return WindowShape(
             num_frames,
             self.num_scene,
             self.num_hand,
             self.has_object,
             self.num_obj_scene,
-            tuple(bool(c) for c in coupling.ravel()),
+            self.joint_coupling,
         )
 
     def frame_parameters(self, start: int, stop: int) -> np.ndarray:
@@ -263,6 +268,7 @@ class WindowSolver:
     build_s: float
     frame_constraints: ca.Function
     """One frame's constraints (v, p) → g: the law's, the normal forces', the residuals'."""
+    _mapped: dict = field(default_factory=dict, repr=False)
 
     def solve(self, v0: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, str, int]:
         """Solve one window from ``v0`` (W, nvf) with ``params`` (P, W): the solution (W,
@@ -284,7 +290,9 @@ class WindowSolver:
         their residuals to what those forces leave (``params`` (P, n)): a start that meets
         every equality (both are linear with unit coefficient in what they set)."""
         C, n = self.shape.num_points, v.shape[0]
-        g = self.frame_constraints.map(n)
+        if n not in self._mapped:
+            self._mapped[n] = self.frame_constraints.map(n)
+        g = self._mapped[n]
         v = v.copy()
         v[:, 4 * C : 7 * C] -= np.asarray(g(v.T, params))[: 3 * C].T
         v[:, 7 * C :] -= np.asarray(g(v.T, params))[4 * C :].T
