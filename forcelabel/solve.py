@@ -1,10 +1,10 @@
 """The per-sequence force solve: contact coefficients that make the recorded motion physical.
 
 Per frame t, unknowns: the coefficients ``(κ, δ, ρ, μ)`` of every candidate point (human–scene
-``A_t``, hand–object ``B_t``) and, lifted as variables so that the dynamics are linear in
-them, the points' forces ``λ_t``, tied to the coefficients by the contact law (one equality
-per point, :mod:`forcelabel.contact_law`). Objective (residuals normalised by body weight
-``W = m g``, or the object's weight, so every weight is dimensionless):
+``A_t``, hand–object ``B_t``), whose forces ``λ_t`` the contact law gives
+(:mod:`forcelabel.contact_law`), and the residuals below, lifted as variables with one
+equality each. Objective (residuals normalised by body weight ``W = m g``, or the object's
+weight, so every weight is dimensionless):
 
     w_rf ‖r_root,force / W‖² + w_rt ‖r_root,torque / (W·1 m)‖² + w_obj ‖r_obj / W_obj‖²
     + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − x̄‖² + w_smooth ‖x_t,S − x_{t−1},S‖²
@@ -22,17 +22,18 @@ what each costs), and
 Bounds: ``κ, δ ≥ 1e-6 × prior`` (> 0), ``ρ ≥ 0``, ``0 ≤ μ ≤ μ_max``; the normal force of every
 point is kept ≥ −1 N (no adhesion).
 
-Forces are lifted as variables rather than substituting the law into the residuals: measured
-on a 60-frame window of 30 points (before the per-frame Hessian), 0.68 s and a 13 s build
-lifted, 0.84 s and a 30 s build substituted (same 9 iterations, same solution); with the
-per-frame Hessian (20 frames, all four coefficients smoothed) substituting is no faster
-either. The joint-torque term enters as the quadratic form ``ℓᵀ(G Gᵀ)ℓ − 2 (G b)ᵀℓ`` with
-``G Gᵀ`` a parameter on its structural pattern (two points interact only if they move a common
-joint: the two legs don't), and the root's and object's residuals are lifted as variables
-with one equality each, so no term of a frame couples every point's force. Measured on a
-10 s box lift (38 points, 60-frame windows): 27 frames/s against 13 with the residuals in the
-cost and a dense ``G Gᵀ`` (the denser form had 0.68 s against 1.18 s with ``G`` itself and
-1.43 s with the joint torques lifted as variables too, on 30 points).
+What makes it fast, each measured on a simulated 10 s box lift (38 points):
+
+- No term of a frame couples every point: the residuals are variables (not squared sums of
+  all forces in the cost), and the joint-torque term, the quadratic form
+  ``ℓᵀ(G Gᵀ)ℓ − 2 (G b)ᵀℓ`` in ``ℓ = λ / W``, has ``G Gᵀ`` as a parameter on its structural
+  pattern (two points interact only if they move a common joint: the two legs don't).
+  27 frames/s against 13 with the residuals in the cost and a dense ``G Gᵀ`` (60-frame
+  windows).
+- The law substituted, not lifted: forces as variables tied to the law by equalities gave the
+  same 102 iterations and the same solution, at 85–88 frames/s against 88–101 substituted.
+- Derivatives built for one frame and mapped (:func:`window_nlp`), short windows and a small
+  barrier start from a consistent warm start (:class:`forcelabel.config.SolverConfig`).
 
 Structure: the sequence is cut into overlapping windows of a fixed number of frames; one IPOPT
 solver is built per window shape (all data are parameters) and cached, so every window and
@@ -95,8 +96,8 @@ class WindowShape:
 
     @property
     def num_vars_frame(self) -> int:
-        """Variables per frame: coefficients (4 C), forces / W (3 C), residuals."""
-        return 7 * self.num_points + self.num_residuals
+        """Variables per frame: coefficients (4 C), residuals."""
+        return 4 * self.num_points + self.num_residuals
 
 
 @dataclass(frozen=True)
@@ -193,17 +194,17 @@ def _priors(cfg: SolverConfig) -> np.ndarray:
 def _frame_functions(shape: WindowShape, cfg: Config):
     """SX functions of one frame: cost and constraints, from (variables, parameters).
 
-    A frame's variables are ``(x, ℓ, r)``: scaled coefficients (4 C), forces / W (3 C) and the
-    residuals (root torque and force / W, then the object's torque and force / W_obj), lifted
-    with one equality each so that no cost term couples all points' forces (only the
-    joint-torque term's pattern, :func:`_joint_sparsity`, does). The body and object weights
+    A frame's variables are ``(x, r)``: scaled coefficients (4 C) and the residuals (root
+    torque and force / W, then the object's torque and force / W_obj), lifted with one
+    equality each so that no cost term couples all points' forces (only the joint-torque
+    term's pattern, :func:`_joint_sparsity`, does). The body and object weights
     are parameters too, so one solver serves every person and object of the same point counts.
     """
     C, Cs, H = shape.num_points, shape.num_scene, shape.num_human
     s = cfg.solver
     prior = ca.DM(_priors(s))
     v = ca.SX.sym("v", shape.num_vars_frame)
-    x, ell, r = v[: 4 * C], v[4 * C : 7 * C], v[7 * C :]
+    x, r = v[: 4 * C], v[4 * C :]
     p = ca.SX.sym("p", sum(_param_sizes(shape)))
     offsets = np.cumsum([0, *_param_sizes(shape)])
     geo, lever, joint_Q, joint_q, tau_id, obj_wrench, lever_obj, weights = (
@@ -211,7 +212,6 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     )
     weight_N, obj_weight_N = weights[0], weights[1]
     X = ca.reshape(x, 4, C)  # column c: point c
-    L = ca.reshape(ell, 3, C) * weight_N  # forces, N
     G = ca.reshape(geo, GEOMETRY_WIDTH, C)
     lev = ca.reshape(lever, 3, H)
     coeff = X * ca.repmat(prior, 1, C)
@@ -224,8 +224,8 @@ def _frame_functions(shape: WindowShape, cfg: Config):
             f, n = law(*(a[:, lo:hi] for a in inputs))
             forces.append(f)
             normals.append(n)
-    force, normal = ca.horzcat(*forces), ca.horzcat(*normals)
-    g_law = ca.vec(L - force) / weight_N
+    L, normal = ca.horzcat(*forces), ca.horzcat(*normals)  # forces (N), normal parts
+    ell = ca.vec(L) / weight_N
     g_normal = ca.vec(normal)  # >= -ADHESION_LIMIT_N
     L_h = L[:, :H]  # forces on the human
     residuals = [
@@ -251,7 +251,7 @@ def _frame_functions(shape: WindowShape, cfg: Config):
         ell_h = ell[: 3 * H]
         cost = cost + s.w_joint_torque * (ca.bilin(Q, ell_h, ell_h) - 2.0 * ca.dot(joint_q, ell_h))
     cost_fn = ca.Function("frame_cost", [v, p], [cost])
-    g_fn = ca.Function("frame_constraints", [v, p], [ca.vertcat(g_law, g_normal, g_residual)])
+    g_fn = ca.Function("frame_constraints", [v, p], [ca.vertcat(g_normal, g_residual)])
     return cost_fn, g_fn
 
 
@@ -267,7 +267,7 @@ class WindowSolver:
     ubg: np.ndarray
     build_s: float
     frame_constraints: ca.Function
-    """One frame's constraints (v, p) → g: the law's, the normal forces', the residuals'."""
+    """One frame's constraints (v, p) → g: the normal forces', then the residuals'."""
     _mapped: dict = field(default_factory=dict, repr=False)
 
     def solve(self, v0: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, str, int]:
@@ -286,16 +286,15 @@ class WindowSolver:
         return x, stats["return_status"], int(stats["iter_count"])
 
     def consistent(self, v: np.ndarray, params: np.ndarray) -> np.ndarray:
-        """Frames ``v`` (n, nvf) with their forces set to the law's at their coefficients and
-        their residuals to what those forces leave (``params`` (P, n)): a start that meets
-        every equality (both are linear with unit coefficient in what they set)."""
+        """Frames ``v`` (n, nvf) with their residuals set to what the law's forces at their
+        coefficients leave (``params`` (P, n)): a start that meets every equality (each is
+        linear with unit coefficient in its residual)."""
         C, n = self.shape.num_points, v.shape[0]
         if n not in self._mapped:
             self._mapped[n] = self.frame_constraints.map(n)
         g = self._mapped[n]
         v = v.copy()
-        v[:, 4 * C : 7 * C] -= np.asarray(g(v.T, params))[: 3 * C].T
-        v[:, 7 * C :] -= np.asarray(g(v.T, params))[4 * C :].T
+        v[:, 4 * C :] -= np.asarray(g(v.T, params))[C:].T
         return v
 
 
@@ -382,13 +381,13 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     }
     solver = ca.nlpsol("force_window", "ipopt", nlp, opts)
     s = cfg.solver
-    free = np.full(3 * C + shape.num_residuals, np.inf)  # forces and residuals
+    free = np.full(shape.num_residuals, np.inf)
     lo_v = np.concatenate([np.tile([1e-6, 1e-6, 0.0, 0.0], C), -free])
     hi_v = np.concatenate([np.tile([50.0, 50.0, 50.0, s.mu_max / s.mu_prior], C), free])
     lbg_f = np.concatenate(
-        [np.zeros(3 * C), np.full(C, -ADHESION_LIMIT_N), np.zeros(shape.num_residuals)]
+        [np.full(C, -ADHESION_LIMIT_N), np.zeros(shape.num_residuals)]
     )
-    ubg_f = np.concatenate([np.zeros(3 * C), np.full(C, np.inf), np.zeros(shape.num_residuals)])
+    ubg_f = np.concatenate([np.full(C, np.inf), np.zeros(shape.num_residuals)])
     return WindowSolver(
         shape,
         solver,

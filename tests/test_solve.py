@@ -192,8 +192,8 @@ def test_a_window_that_does_not_converge_is_solved_again_with_the_retry_options(
 
 
 def test_new_frames_start_consistent_with_the_law_and_the_residuals():
-    """The warm start of new frames meets every equality: forces are the law's at the start's
-    coefficients, residuals what those forces leave."""
+    """The warm start of new frames meets every equality: the residuals are what the law's
+    forces at the start's coefficients leave."""
     from forcelabel.labeling import _problem, prepare_stages
     from forcelabel.solve import build_window_solver
 
@@ -206,6 +206,6 @@ def test_new_frames_start_consistent_with_the_law_and_the_residuals():
     v = np.concatenate([rng.uniform(0.5, 1.5, (20, 4 * C)), rng.normal(0, 1, (20, nvf - 4 * C))], 1)
     params = data.frame_parameters(0, 20)
     g = np.asarray(built.frame_constraints.map(20)(built.consistent(v, params).T, params))
-    equalities = np.concatenate([g[: 3 * C], g[4 * C :]])
-    assert equalities.shape[0] == 3 * C + R
+    equalities = g[C:]  # after the normal forces' inequalities
+    assert equalities.shape[0] == R
     np.testing.assert_allclose(equalities, 0.0, atol=1e-12)
