@@ -298,18 +298,20 @@ class WindowSolver:
         return v
 
 
-def _frame_hessian(cost_fn: ca.Function, g_fn: ca.Function) -> ca.Function:
-    """Upper triangle of one frame's Lagrangian Hessian ``∇²(σ f + λᵀ g)`` in its variables.
-
-    SX, built once for one frame and mapped over the window: the window's Hessian is
-    block-diagonal in frames apart from the constant smoothness term.
-    """
+def _frame_derivatives(cost_fn: ca.Function, g_fn: ca.Function) -> tuple[ca.Function, ...]:
+    """One frame's derivatives, SX, to be mapped over the window: (v, p) → (f, ∇f);
+    (v, p) → (g, ∂g/∂v); (v, p, σ, λ) → upper triangle of ``∇²(σ f + λᵀ g)``."""
     v = ca.SX.sym("v", cost_fn.size1_in(0))
     p = ca.SX.sym("p", cost_fn.size1_in(1))
     sigma = ca.SX.sym("sigma")
-    lam = ca.SX.sym("lam", g_fn.size1_out(0))
-    lagrangian = sigma * cost_fn(v, p) + ca.dot(lam, g_fn(v, p))
-    return ca.Function("frame_hessian", [v, p, sigma, lam], [ca.triu(ca.hessian(lagrangian, v)[0])])
+    f, g = cost_fn(v, p), g_fn(v, p)
+    lam = ca.SX.sym("lam", g.numel())
+    hessian = ca.triu(ca.hessian(sigma * f + ca.dot(lam, g), v)[0])
+    return (
+        ca.Function("frame_gradient", [v, p], [f, ca.gradient(f, v)]),
+        ca.Function("frame_jacobian", [v, p], [g, ca.jacobian(g, v)]),
+        ca.Function("frame_hessian", [v, p, sigma, lam], [hessian]),
+    )
 
 
 def _smoothness_hessian(num_frames: int, nvf: int, rows: list[int], weight: float) -> ca.DM:
@@ -327,10 +329,10 @@ def _smoothness_hessian(num_frames: int, nvf: int, rows: list[int], weight: floa
 
 def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, dict[str, ca.Function]]:
     """The window NLP (``x``, ``p``, ``f``, ``g``; variables and parameters frame-major) and
-    its derivatives for IPOPT: ``jac_g`` (x, p) → (g, ∂g/∂x) and ``hess_lag`` (x, p, σ, λ_g)
-    → the upper triangle of the Lagrangian Hessian.
+    its derivatives for IPOPT: ``grad_f`` (x, p) → (f, ∇f), ``jac_g`` (x, p) → (g, ∂g/∂x)
+    and ``hess_lag`` (x, p, σ, λ_g) → the upper triangle of the Lagrangian Hessian.
 
-    Both are ours, built for one frame (SX) and mapped over the frames (plus the constant
+    All three are ours, built for one frame (SX) and mapped over the frames (plus the constant
     smoothness term), not CasADi's over the whole window: measured on a 60-frame window of 38
     points, the Hessian so made builds the solver in 1.7 s against 54 s with the same iterates,
     and the Jacobian so made takes 0.05 s of a solve's evaluations against 0.39 s.
@@ -347,23 +349,29 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, dict[str, ca.Func
     if smooth > 0:
         cost = cost + smooth * ca.sumsqr(V[rows, 1:] - V[rows, :-1])
     g = ca.vec(g_fn.map(W)(V, P))
-    v1, p1 = ca.SX.sym("v", nvf), ca.SX.sym("p", cost_fn.size1_in(1))
-    g1 = g_fn(v1, p1)
-    frame_jac = ca.Function("frame_jacobian", [v1, p1], [g1, ca.jacobian(g1, v1)])
-    g_cols, jac_blocks = frame_jac.map(W)(V, P)
+    frame_grad, frame_jac, frame_hess = (d.map(W) for d in _frame_derivatives(cost_fn, g_fn))
+    smoothness = (
+        _smoothness_hessian(W, nvf, rows, smooth) if smooth > 0 else ca.DM(W * nvf, W * nvf)
+    )
+    symmetric = smoothness + smoothness.T - ca.diag(ca.diag(smoothness))
+    costs, grads = frame_grad(V, P)
+    smooth_grad = ca.mtimes(symmetric, x)  # smoothness = ½ xᵀ S x
+    grad_f = ca.Function(
+        "nlp_grad_f",
+        [x, p],
+        [ca.sum2(costs) + 0.5 * ca.dot(x, smooth_grad), ca.vec(grads) + smooth_grad],
+    )
+    g_cols, jac_blocks = frame_jac(V, P)
     jac_g = ca.Function(
         "nlp_jac_g", [x, p], [ca.vec(g_cols), ca.diagcat(*ca.horzsplit(jac_blocks, nvf))]
     )
     sigma = ca.MX.sym("lam_f")
     lam_g = ca.MX.sym("lam_g", g.numel())
-    blocks = _frame_hessian(cost_fn, g_fn).map(W)(
-        V, P, ca.repmat(sigma, 1, W), ca.reshape(lam_g, -1, W)
-    )
-    hessian = ca.diagcat(*ca.horzsplit(blocks, nvf))
-    if smooth > 0:
-        hessian = hessian + sigma * _smoothness_hessian(W, nvf, rows, smooth)
+    blocks = frame_hess(V, P, ca.repmat(sigma, 1, W), ca.reshape(lam_g, -1, W))
+    hessian = ca.diagcat(*ca.horzsplit(blocks, nvf)) + sigma * smoothness
     hess_lag = ca.Function("nlp_hess_l", [x, p, sigma, lam_g], [hessian])
-    return {"x": x, "p": p, "f": cost, "g": g}, {"jac_g": jac_g, "hess_lag": hess_lag}
+    derivatives = {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag}
+    return {"x": x, "p": p, "f": cost, "g": g}, derivatives
 
 
 @lru_cache(maxsize=8)
@@ -384,9 +392,7 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     free = np.full(shape.num_residuals, np.inf)
     lo_v = np.concatenate([np.tile([1e-6, 1e-6, 0.0, 0.0], C), -free])
     hi_v = np.concatenate([np.tile([50.0, 50.0, 50.0, s.mu_max / s.mu_prior], C), free])
-    lbg_f = np.concatenate(
-        [np.full(C, -ADHESION_LIMIT_N), np.zeros(shape.num_residuals)]
-    )
+    lbg_f = np.concatenate([np.full(C, -ADHESION_LIMIT_N), np.zeros(shape.num_residuals)])
     ubg_f = np.concatenate([np.full(C, np.inf), np.zeros(shape.num_residuals)])
     return WindowSolver(
         shape,

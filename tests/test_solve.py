@@ -36,8 +36,9 @@ def test_windows_cover_every_frame_with_fixed_length(T, W, overlap):
 
 @pytest.mark.parametrize("smoothed", [(), ("kappa",), ("rho", "mu"), COEFFICIENTS])
 def test_window_derivatives_are_casadis_over_the_whole_window(smoothed):
-    """Our per-frame constraint Jacobian, and Hessian plus the smoothness term, equal CasADi's
-    own of the window NLP, at a random point with every contact group and an object."""
+    """Our per-frame objective gradient, constraint Jacobian and Lagrangian Hessian (plus the
+    smoothness term's) equal CasADi's own of the window NLP, at a random point with every
+    contact group and an object."""
     import casadi as ca
 
     coupling = np.eye(4, dtype=bool)
@@ -51,15 +52,22 @@ def test_window_derivatives_are_casadis_over_the_whole_window(smoothed):
     reference = ca.Function(
         "ref",
         [x, p, sigma, lam],
-        [ca.triu(ca.hessian(lagrangian, x)[0]), nlp["g"], ca.jacobian(nlp["g"], x)],
+        [
+            ca.triu(ca.hessian(lagrangian, x)[0]),
+            nlp["g"],
+            ca.jacobian(nlp["g"], x),
+            nlp["f"],
+            ca.gradient(nlp["f"], x),
+        ],
     )
     rng = np.random.default_rng(3)
     values = [rng.uniform(0.2, 2.0, x.numel()), rng.normal(0.0, 0.02, p.numel()), 0.7]
     values.append(rng.normal(0.0, 1.0, lam.numel()))
-    hessian, g, jacobian = (np.array(m) for m in reference(*values))
+    theirs_all = [np.array(m) for m in reference(*values)]
     ours = [np.array(derivatives["hess_lag"](*values))]
     ours += [np.array(m) for m in derivatives["jac_g"](*values[:2])]
-    for mine, theirs in zip(ours, (hessian, g, jacobian)):
+    ours += [np.array(m) for m in derivatives["grad_f"](*values[:2])]
+    for mine, theirs in zip(ours, theirs_all, strict=True):
         assert np.abs(theirs).max() > 1e-3
         np.testing.assert_allclose(mine, theirs, rtol=1e-9, atol=1e-9 * np.abs(theirs).max())
 
