@@ -9,10 +9,10 @@ on the first ``BASELINE_FRAMES`` frames (it does not scale to 300 in a benchmark
 
 Two sequences: a synthetic person standing (18 scene points), and — the issue's case — a
 simulated 4 kg box lift (``pipelines.simulate`` scenario c, MuJoCo, dev extra): ground plus a
-hand-held object, 18 scene + 12 hand + 8 object-hull points. For the box lift the time without
-the build is the end-to-end time minus the build the labeller reports (labelling it twice
-would double a minutes-long benchmark); its baseline is the straightforward NLP of the same
-sequence with every point and the object's equations.
+hand-held object, 18 scene + 12 hand + 8 object-hull points. Each is labelled twice: the first
+time includes the solver build and the process's first imports, the second is what every
+further sequence of the same shape costs. The box lift's baseline is the straightforward NLP
+of the same sequence with every point and the object's equations.
 """
 
 from __future__ import annotations
@@ -97,16 +97,17 @@ def _box_lift(cfg: Config, quick: bool) -> list[dict]:
     num_frames = 90 if quick else 300
     with tempfile.TemporaryDirectory() as tmp:
         sim = simulate("c", num_frames / 30.0, out_dir=Path(tmp))
-        start = time.perf_counter()
-        seq = read_sequence(sim["paths"]["seq"])
-        labels = label_sequence(seq, cfg)
-        labels.save(Path(tmp) / "labels.npz")
-        wall = time.perf_counter() - start
+        walls = []
+        for _ in range(2):  # cold (build, first imports), then warm
+            start = time.perf_counter()
+            seq = read_sequence(sim["paths"]["seq"])
+            labels = label_sequence(seq, cfg)
+            labels.save(Path(tmp) / "labels.npz")
+            walls.append(time.perf_counter() - start)
     T = seq.num_frames
     points = sum(len(labels.arrays[k]) for k in ("names_s", "names_o", "names_obj_s"))
-    build = labels.meta["solver"]["build_s"]
     baseline = _straightforward_fps(seq, cfg, 5 if quick else BASELINE_FRAMES)
-    fps = T / (wall - build)
+    fps = T / walls[1]
     return [
         {
             "name": f"label box lift {T} frames, {points} points, built",
@@ -120,7 +121,7 @@ def _box_lift(cfg: Config, quick: bool) -> list[dict]:
         },
         {
             "name": f"label box lift {T} frames incl. solver build",
-            "value": T / wall,
+            "value": T / walls[0],
             "unit": "frames/s/core",
         },
     ]
