@@ -75,12 +75,14 @@ class SolverConfig:
         1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
     prior_target : where the prior term pulls each coefficient ``(κ, δ, ρ, μ)``, as a multiple
-        of its prior. Friction is pulled to 0, so it only exists where the motion needs it: at
-        its prior, ρ alone makes 10 N of static friction at every touching point (ρ·d0), and
-        keeping it was cheaper for the solve than the joint torques of carrying it. Measured
-        (``pipelines/validate.py``; (1, 1, 1, 1) → (1, 1, 0, 0)): box push (d) 4.5 s, hand force
-        RMSE 65 → 48 % of the box weight, joint torques 369 → 20 N·m; squat (a) 5.5 s solve
-        19.6 → 6.4 s, box lift (c) 3 s 8.9 → 7.9 s, both equally accurate.
+        of its prior (the priors stay the variables' scales). By default every coefficient is
+        pulled to 0, so a force exists only where the motion needs it: at its prior, κ alone
+        makes 200 N at a touching point (κ·d0) and ρ 10 N of static friction (ρ·d0), and
+        keeping such a force was cheaper for the solve than the joint torques of carrying it.
+        Measured (``pipelines/validate.py``, default durations; joint-torque RMSE, N·m):
+        (1, 1, 1, 1) → (1, 1, 0, 0) → (0, 0, 0, 0): box lift (c) 17.3 → 6.4 → 1.4 (a squeeze
+        between the hands at the κ prior), box push (d) 335 → 59 → 58; squat (a) 1.2 → 1.27 →
+        1.15; ground and hand forces unchanged or better.
     mu_max : upper bound of μ.
     expand : expand the window NLP's cost, constraints and their derivatives to CasADi SX
         (the Hessian is built per frame either way, see :mod:`forcelabel.solve`). Measured on a
@@ -111,7 +113,7 @@ class SolverConfig:
     rho_prior: float = 1.0e3
     mu_prior: float = 0.5
     mu_max: float = 2.0
-    prior_target: tuple = (1.0, 1.0, 0.0, 0.0)
+    prior_target: tuple = (0.0, 0.0, 0.0, 0.0)
     expand: bool = False
     ipopt: dict = field(
         default_factory=lambda: {

@@ -10,9 +10,9 @@ weight, so every weight is dimensionless):
     + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − x̄‖² + w_smooth ‖x_t,S − x_{t−1},S‖²
 
 with ``x`` the coefficients divided by their priors, ``x̄`` where the prior pulls them
-(``prior_target``: κ, δ to their priors, friction to 0), ``S`` the smoothed coefficients
-(``smooth_coefficients``, by default κ only: see :class:`forcelabel.config.SolverConfig` for
-what each costs), and
+(``prior_target``, by default 0: no force the motion does not need), ``S`` the smoothed
+coefficients (``smooth_coefficients``, by default κ only), both measured in
+:class:`forcelabel.config.SolverConfig`, and
 
 - ``r_root = (M q̈ + C + G)_root − Σ_c (p_c − p_pelvis) × λ_c, λ_c`` — the six unactuated rows;
 - ``r_obj = (M q̈ + C + G)_obj − Σ_hand (x_c − o) × (−λ_c), −λ_c`` — Newton's third law;

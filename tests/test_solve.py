@@ -181,13 +181,13 @@ def test_one_built_solver_serves_bodies_of_any_mass():
 
 
 def test_a_window_that_does_not_converge_is_solved_again_with_the_retry_options():
-    """First solves capped at 2 iterations cannot converge; the retry (200) does, and the
+    """First solves capped at 1 iteration cannot converge; the retry (200) does, and the
     sequence is then as converged and as physical as a plain solve."""
     from forcelabel.sequence import validate_sequence
     from pipelines.synthetic import standing_motion
 
     seq = validate_sequence(standing_motion(20), "standing")
-    capped = dict(SolverConfig().ipopt, max_iter=2)
+    capped = dict(SolverConfig().ipopt, max_iter=1)
     solver = SolverConfig(window_frames=20, ipopt=capped, retry_ipopt={"max_iter": 200})
     labels = label_sequence(seq, Config(solver=solver))
     meta = labels.meta["solver"]
