@@ -50,8 +50,9 @@ class SolverConfig:
     window_frames : frames per solve window (one built solver serves every window).
     window_overlap : frames shared by consecutive windows (the later window's values win
         past the overlap's middle). Measured on a simulated 10 s box lift (38 points, with
-        ``mu_init`` 1e-8), frames/s per core: 20/4 → 74–96, 30/4 → 72–79, 60/10 → 53, with
-        the same forces (0.007 % of body weight) and joint torques within 0.2 N·m.
+        ``mu_init`` 1e-8), frames/s per core: 20/2 → 99–104, 20/4 → 84–91, 30/4 → 72–79,
+        60/10 → 53, with the same forces (0.007 % of body weight) and joint torques within
+        0.2 N·m.
     w_root_force : weight of the root residual force (normalised by body weight).
     w_root_torque : weight of the root residual torque (by body weight × 1 m).
     w_object : weight of the object's Newton–Euler residual (by the object's weight).
@@ -92,15 +93,15 @@ class SolverConfig:
         ``mu_init``: every window starts near its solution (its first frames the previous
         window's, the rest the last solved frame's coefficients with forces and residuals
         made consistent with them, :meth:`forcelabel.solve.WindowSolver.consistent`).
-        Measured on the 10 s box lift (20/4 windows): ``mu_init`` 1e-4 → 1e-6 → 1e-8, 273 →
-        147 → 102 iterations, 35 → 62 → 74–96 frames/s, the same forces.
+        Measured on the 10 s box lift (20/4 windows): ``mu_init`` 1e-4 → 1e-6 → 1e-8 → 1e-10,
+        273 → 147 → 102 → 215 iterations, 35 → 62 → 74–96 → 47–55 frames/s, the same forces.
     retry_ipopt : options over ``ipopt`` for a second solve of a window that did not
         converge (from the same start; kept if it converges). Measured: with ``mu_init``
         1e-8 one window in tens stops at the iteration limit, and succeeds from 1e-4.
     """
 
     window_frames: int = 20
-    window_overlap: int = 4
+    window_overlap: int = 2
     w_root_force: float = 1e3
     w_root_torque: float = 1e3
     w_object: float = 1e3
