@@ -58,18 +58,16 @@ class SolverConfig:
     w_object : weight of the object's Newton–Euler residual (by the object's weight).
     w_joint_torque : weight of the joint torques' size (by body weight × 1 m). It alone
         decides how a load is shared between two contacts (a squeeze between the hands costs
-        nothing else). Measured (``pipelines/validate.py``; joint-torque RMSE against the
-        truth, N·m, box lift (c) 3 s / squat (a) 5.5 s): 1e-4 → 65 / 2.7; 1e-3 → 22.5 / 2.4;
-        1e-2 → 4.9 / 1.9 but two of the squat's four windows stop at ``max_iter``.
+        nothing else). Measured (``pipelines/validate.py``, default durations; joint-torque
+        RMSE against the truth, N·m, box lift (c) / squat (a)): 1e-4 → 3.8 / 1.4; 1e-3 → 1.5
+        / 1.1; 1e-2 → 1.6 / 1.9.
     w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
     smooth_coefficients : which coefficients that change is penalised for (names from
         ``kappa, delta, rho, mu``). Each one couples every point's variable across frames, and
-        that coupling, not the per-frame work, sizes IPOPT's factorisation. Measured
-        (``pipelines/validate.py``, solve time and joint-torque RMSE, box lift (c) 3 s /
-        squat (a) 5.5 s): all four 22.4 s / 33.1 s, 22.5 / 2.4 N·m; ``kappa, rho`` 12.2 / 21.6
-        s, 18.9 / 1.0 N·m; ``kappa`` 8.9 / 19.6 s, 17.9 / 1.0 N·m; none 8.5 / 24 s with a
-        squat window at ``max_iter`` (its flat directions are left to the 1e-5 prior). Ground
-        and hand forces agree within 0.01 % of body weight across these.
+        that coupling sizes IPOPT's factorisation. Measured (``pipelines/validate.py``,
+        default durations; solve time and joint-torque RMSE, box lift (c) / squat (a)): all
+        four 7.0 / 11.0 s, 1.4 / 2.2 N·m; ``kappa`` 4.4 / 2.4 s, 1.5 / 1.1 N·m; none 2.6 /
+        2.5 s, 1.5 / 1.1 N·m. Ground and hand forces agree within 0.01 % of body weight.
     w_prior : weight of the coefficients' distance from their priors (coefficients / priors).
         The residual weights must dominate: measured on a simulated squat, root weights 1
         with prior 1e-4 left 0.5–0.9 % of body weight unexplained after 100 iterations;
