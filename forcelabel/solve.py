@@ -327,10 +327,11 @@ def _smoothness_hessian(num_frames: int, nvf: int, rows: list[int], weight: floa
     return ca.DM.triplet(row.tolist(), col.tolist(), ca.DM(vals), n, n)
 
 
-def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, dict[str, ca.Function]]:
-    """The window NLP (``x``, ``p``, ``f``, ``g``; variables and parameters frame-major) and
-    its derivatives for IPOPT: ``grad_f`` (x, p) → (f, ∇f), ``jac_g`` (x, p) → (g, ∂g/∂x)
-    and ``hess_lag`` (x, p, σ, λ_g) → the upper triangle of the Lagrangian Hessian.
+def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, dict[str, ca.Function], ca.Function]:
+    """The window NLP (``x``, ``p``, ``f``, ``g``; variables and parameters frame-major), its
+    derivatives for IPOPT and one frame's constraint function (v, p) → g. The derivatives:
+    ``grad_f`` (x, p) → (f, ∇f), ``jac_g`` (x, p) → (g, ∂g/∂x) and ``hess_lag``
+    (x, p, σ, λ_g) → the upper triangle of the Lagrangian Hessian.
 
     All three are ours, built for one frame (SX) and mapped over the frames (plus the constant
     smoothness term), not CasADi's over the whole window: measured on a 60-frame window of 38
@@ -371,7 +372,7 @@ def window_nlp(shape: WindowShape, cfg: Config) -> tuple[dict, dict[str, ca.Func
     hessian = ca.diagcat(*ca.horzsplit(blocks, nvf)) + sigma * smoothness
     hess_lag = ca.Function("nlp_hess_l", [x, p, sigma, lam_g], [hessian])
     derivatives = {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_lag}
-    return {"x": x, "p": p, "f": cost, "g": g}, derivatives
+    return {"x": x, "p": p, "f": cost, "g": g}, derivatives, g_fn
 
 
 @lru_cache(maxsize=8)
@@ -380,7 +381,7 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     cfg = Config.from_dict(json.loads(cfg_json))
     start = time.perf_counter()
     W, C = shape.num_frames, shape.num_points
-    nlp, derivatives = window_nlp(shape, cfg)
+    nlp, derivatives, frame_constraints = window_nlp(shape, cfg)
     opts = {
         "ipopt": dict(cfg.solver.ipopt),
         "print_time": False,
@@ -402,7 +403,7 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
         np.tile(lbg_f, W),
         np.tile(ubg_f, W),
         time.perf_counter() - start,
-        _frame_functions(shape, cfg)[1],
+        frame_constraints,
     )
 
 

@@ -45,7 +45,7 @@ def test_window_derivatives_are_casadis_over_the_whole_window(smoothed):
     coupling[2, 3] = coupling[3, 2] = True  # the two hand points share a joint, the feet none
     shape = WindowShape(3, 2, 2, True, 1, tuple(coupling.ravel().tolist()))
     cfg = Config(solver=SolverConfig(smooth_coefficients=smoothed))
-    nlp, derivatives = window_nlp(shape, cfg)
+    nlp, derivatives, _ = window_nlp(shape, cfg)
     x, p = nlp["x"], nlp["p"]
     sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", nlp["g"].numel())
     lagrangian = sigma * nlp["f"] + ca.dot(lam, nlp["g"])
