@@ -2,11 +2,11 @@
 
 Joins the body's candidate points (:mod:`forcelabel.dynamics`) with a surface
 (:mod:`forcelabel.geometry`): for each frame t and point c, the law's inputs ``p̃ = p − x``,
-the outward normal, ``ṗ̃ = ṗ − ẋ`` and the static-friction source ``s`` — ``p̈ − ẍ`` (the
-point's acceleration relative to the surface's material point; ``p̈`` for the static scene,
-the paper's case) against the scene, ``−(a − g)`` of the object's COM against a moving
-object — plus the point Jacobians that map the resulting forces to generalized forces.
-Shapes (T, C, ...); world frame; SI units.
+the outward normal, ``ṗ̃ = ṗ − ẋ`` and the static-friction source ``s`` — for the human
+against the scene the body's ``a_com − g`` (ours, the default) or the point's ``p̈`` (the
+paper's), ``−(a − g)`` of the object's COM against a moving object, the point's ``p̈ − ẍ``
+for points on the object against the scene — plus the point Jacobians that map the
+resulting forces to generalized forces. Shapes (T, C, ...); world frame; SI units.
 """
 
 from __future__ import annotations
@@ -16,9 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from forcelabel.body import Body
-from forcelabel.contact_law import ContactLawConfig, evaluate, object_friction_source
+from forcelabel.contact_law import (
+    ContactLawConfig,
+    body_friction_source,
+    evaluate,
+    object_friction_source,
+)
 from forcelabel.contact_points import ContactPoints
-from forcelabel.dynamics import BodyDynamics, point_jacobians, point_motion
+from forcelabel.dynamics import ROOT_FORCE, BodyDynamics, point_jacobians, point_motion
 
 
 @dataclass(frozen=True)
@@ -88,11 +93,26 @@ def _against(names, p, p_dot, p_ddot, surface, source_fn, jac, group) -> Contact
     )
 
 
-def scene_contact_inputs(body: Body, dyn: BodyDynamics, scene) -> ContactInputs:
-    """Inputs for the human–scene points against a static ``Scene`` (or any static surface)."""
-    return _inputs(
-        body, dyn, body.scene_points, scene, lambda p_ddot, hit: p_ddot - hit.a_W, "scene"
-    )
+def scene_contact_inputs(
+    body: Body, dyn: BodyDynamics, scene, source: str = "required_force"
+) -> ContactInputs:
+    """Inputs for the human–scene points against a static ``Scene`` (or any static surface),
+    with the static-friction ``source`` of
+    :attr:`forcelabel.contact_law.ContactLawConfig.scene_friction_source`."""
+    if source == "required_force":
+        body_source = body_friction_source(dyn.tau_id[:, ROOT_FORCE], body.total_mass_kg)
+
+        def source_fn(p_ddot, hit):
+            return np.broadcast_to(body_source[:, None, :], p_ddot.shape).copy()
+
+    elif source == "point_acceleration":
+
+        def source_fn(p_ddot, hit):
+            return p_ddot - hit.a_W
+
+    else:
+        raise ValueError(f"unknown scene friction source {source!r}")
+    return _inputs(body, dyn, body.scene_points, scene, source_fn, "scene")
 
 
 def hand_contact_inputs(

@@ -18,7 +18,7 @@ paper's two cases, formed in :mod:`forcelabel.contact_geometry`, the object's wi
 surface give finite values; the friction source's ε is larger (see
 :class:`ContactLawConfig`), so a direction is only taken from an acceleration above noise.
 
-Two deliberate differences from the paper's text. First, kinetic friction acts only while the
+Three deliberate differences from the paper's text. First, kinetic friction acts only while the
 point slides: the factor ``1 − h_s`` (the complement of the static-friction fade) is ours. The
 paper applies ``f_k`` at every speed, but below ``v0`` its direction ``ṗ̃∥/‖ṗ̃∥‖`` is the
 direction of the capture noise at full magnitude ``μ ‖f⊥‖``; measured on a simulated box lift
@@ -36,6 +36,12 @@ Second: it writes ``‖p̃‖`` in the first gate and
 close the contact at a penetration of ``d0`` and make the spring pull the point further in; the
 signed ``d`` makes the normal force grow with penetration until the deep-penetration gate
 ``h(β (d + d1))`` shuts it, which is what the paper's prose describes.
+
+Third: the static friction of the human–scene points takes its direction from the body's
+``a_com − g`` (:func:`body_friction_source`, the force its contacts must give it per kg: the
+human's counterpart of the object's ``−(a − g)``), not from the point's own acceleration,
+whose tangential part at a planted foot is capture noise (``scene_friction_source``; the
+paper's form is kept as ``"point_acceleration"``).
 
 The PhysPT law (``model = "physpt"``, for the paper's ablation "Ours w PT"): a ground plane
 with a fixed upward normal ``e_z`` and two independent damped springs — normal
@@ -60,6 +66,9 @@ CONTACT_MODELS = ("interphys", "physpt")
 COEFFICIENTS = ("kappa", "delta", "rho", "mu")
 """The coefficients of a point, in their order in a row of ``A`` or ``B``."""
 KINETIC_GATES = ("hand", "all", "none")
+SCENE_FRICTION_SOURCES = ("required_force", "point_acceleration")
+"""Static-friction direction source of the human–scene points (see :class:`ContactLawConfig`)."""
+
 CONTACT_GROUPS = ("scene", "hand", "object_scene")
 """Which pair a point belongs to: human–scene, hand–object, or object–scene (points fixed on
 the object, touching the static scene)."""
@@ -94,6 +103,13 @@ class ContactLawConfig:
     eps_source : regulariser of ``‖s∥‖`` in ``d∥ = s∥ / ‖s∥‖``, m/s². Below it the static
         friction fades in proportion (``d∥ ≈ s∥ / eps_source``): a planted foot's acceleration
         is mocap noise, and a direction taken from noise would make the solve chase it.
+    scene_friction_source : the static-friction source ``s`` of the human–scene points:
+        ``"required_force"`` (ours; default) the body's ``a_com − g``,
+        :func:`body_friction_source`, or ``"point_acceleration"`` (the paper's) the point's
+        acceleration. A planted foot does not accelerate: its ``p̈`` is capture noise, so the
+        paper's form leaves the ground almost no static friction. Measured on the simulated
+        squat and sway (``pipelines/simulate.py`` scenario a): ground-force RMSE 0.28 → 0.07 %
+        of body weight, joint torques 1.14 → 0.78 N·m, median root residual 0.034 → 0.001 %.
     """
 
     model: str = "interphys"
@@ -106,8 +122,14 @@ class ContactLawConfig:
     eps: float = 1e-4
     eps_source: float = 0.05
     kinetic_gate: str = "hand"
+    scene_friction_source: str = "required_force"
 
     def __post_init__(self) -> None:
+        if self.scene_friction_source not in SCENE_FRICTION_SOURCES:
+            raise ValueError(
+                f"contact law: scene_friction_source must be one of {SCENE_FRICTION_SOURCES}, "
+                f"got {self.scene_friction_source!r}"
+            )
         if self.kinetic_gate not in KINETIC_GATES:
             raise ValueError(
                 f"contact law: kinetic_gate must be one of {KINETIC_GATES}, "
@@ -237,6 +259,17 @@ def evaluate(
     ]
     force, normal_force = contact_force_function(cfg, group).map(count)(*columns)
     return np.asarray(force).T.reshape(*shape, 3), np.asarray(normal_force).reshape(shape)
+
+
+def body_friction_source(root_force_N: np.ndarray, body_mass_kg: float) -> np.ndarray:
+    """Static-friction source of the human–scene points under ``scene_friction_source =
+    "required_force"``: ``a_com − g`` of the body (W, m/s²), the acceleration its contacts
+    must give it.
+
+    ``root_force_N`` (..., 3) is the root-force row of ``M q̈ + C + G`` (``m (a_com − g)``,
+    world, N), ``body_mass_kg`` the body's mass.
+    """
+    return np.asarray(root_force_N, dtype=float) / float(body_mass_kg)
 
 
 def object_friction_source(object_acc_W: np.ndarray, gravity_W: np.ndarray) -> np.ndarray:

@@ -105,7 +105,9 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     dyn = body_dynamics(body, body_trajectory(seq, body.model, cfg.filter))
     g = float(np.linalg.norm(seq.gravity_mps2))
     scene = Scene.from_sequence(seq)
-    stages = Stages(body, dyn, body.total_mass_kg * g, scene_contact_inputs(body, dyn, scene))
+    source = cfg.contact_law.scene_friction_source
+    scene_in = scene_contact_inputs(body, dyn, scene, source)
+    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in)
     obj = seq.obj
     if obj is None:
         return stages

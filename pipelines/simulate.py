@@ -8,8 +8,12 @@ welded box) hold and move the body. Four scenarios:
 - ``a``  squat and sway in double support;
 - ``b``  weight shift onto the right foot, the left foot lifted for about a second and put back;
 - ``c``  a 0.3 m, 4 kg box welded to both palms (a perfect grasp), lifted and lowered;
-- ``d``  a tall 8 kg box standing on the floor, welded to both palms, pushed so that it slides
-  forward on the floor (Coulomb friction 0.2) and pulled back.
+- ``d``  a tall 8 kg box standing on the floor, pushed twice so that it slides forward on the
+  floor (Coulomb friction 0.2), the palms (welded) on its back face, fingers up;
+- ``e``  the same box held by its sides (palms welded to the ±x faces) pushed forward and
+  pulled back: the push is tangential to the palms, a force the contact law cannot make
+  (static hand friction points along the box's ``−(a − g)``, kinetic needs sliding), kept to
+  measure that limit.
 
 Each run writes ``seq.npz`` (the input contract, ``shared/spec/seq_npz.md``, with the exact
 ``segment_*`` arrays and, for boxes, the object track) and ``truth.npz`` (the forces that moved
@@ -34,24 +38,25 @@ to treat implicitly), dense constraint Jacobians, pyramidal friction cones, stif
 contacts (``solref = (0.01, 1)``, ``solimp = (0.95, 0.99, 1 mm)``: about 0.2 mm of penetration
 under half the body weight per foot); welds ``solref = (0.005, 1)``.
 
-Control (per physics step, a whole-body inverse-dynamics controller, :class:`WholeBodyController`):
-desired accelerations ``q̈* = q̈_ref + Kp (q_ref ⊖ q) + Kd (q̇_ref − q̇)`` of all joints, the
-pelvis (low gains: it can only be moved through the feet) and the box; then one
-equality-constrained least-squares problem in ``(q̈, λ)``: the unactuated rows of
-``M q̈ + h = Sᵀτ + Φ λ + Q`` (pelvis, box) hold, the supporting feet and the welds do not
-accelerate (rigid-contact model, ``J q̈ = −J̇ q̇``, with damping and, for welds, drift
-feedback), and ``λ`` is pulled towards centred pressure under each foot, no horizontal
-internal force, no squeeze of the box and a COM-dependent split of the weight between the
-feet (weak mid-stance, strong when one foot is to be unloaded). In ``d`` the floor's force on
-the box is not a constraint but a modelled force ``Q``: the box's weight at its bottom and
-Coulomb friction ``μ m g`` against the planned slide (a bilateral box–floor constraint made the
-box lift off and rock). ``τ = (M q̈ + h − Φ λ − Q)`` on the ball-joint rows goes to the motors;
-MuJoCo then finds every contact and weld force itself. A foot the plan puts down again counts
-as support once at least three corners of its sole strips touch. The references come from a
-damped Gauss–Newton IK (flat feet on the floor or lifted, COM of human + box over the support,
-pelvis height and orientation, palm poses on the box, a posture prior) solved at 60 Hz and
-splined in the tangent space; the box in ``d`` and a foot put back down are planned 0.3 mm into
-the floor so that they press. Each step runs ``mj_step1``, the controller,
+Control (per physics step, a whole-body inverse-dynamics controller,
+:class:`WholeBodyController`): desired accelerations ``q̈* = q̈_ref + Kp (q_ref ⊖ q) + Kd
+(q̇_ref − q̇)`` of all joints, the pelvis (low gains: it can only be moved through the feet)
+and the box; then one equality-constrained least-squares problem in ``(q̈, λ)``: the unactuated
+rows of ``M q̈ + h = Sᵀτ + Φ λ + Q`` (pelvis, box) hold, the supporting feet and the welds do
+not accelerate (rigid-contact model, ``J q̈ = −J̇ q̇``, with damping and, for welds, drift
+feedback), and ``λ`` is pulled towards centred pressure under each foot, no horizontal internal
+force, no squeeze of the box and a COM-dependent split of the weight between the feet (weak
+mid-stance, strong when one foot is to be unloaded). In ``d`` and ``e`` the floor's force on
+the box is not a constraint but a modelled force ``Q``: the box's weight and Coulomb friction
+``μ m g`` against the planned slide, at the centre of pressure that balances the push's moment
+(``μ h`` ahead of the bottom centre, ``h`` the hands' height; a bilateral box–floor constraint
+made the box lift off and rock). ``τ = (M q̈ + h − Φ λ − Q)`` on the ball-joint rows goes to
+the motors; MuJoCo then finds every contact and weld force itself. A foot the plan puts down
+again counts as support once at least three corners of its sole strips touch. The references
+come from a damped Gauss–Newton IK (flat feet on the floor or lifted, COM of human + box over
+the support, pelvis height and orientation, palm poses on the box, a posture prior) solved at
+60 Hz and splined in the tangent space; the box in ``d``/``e`` and a foot put back down are
+planned 0.3 mm into the floor so that they press. Each step runs ``mj_step1``, the controller,
 ``mj_fwdActuation/Acceleration/Constraint``, ``mj_rnePostConstraint`` (for ``cacc``), the
 recording, then ``mj_Euler`` — what ``mj_step`` does, with the recording in between.
 
@@ -106,16 +111,17 @@ SETTLE_S = 1.0
 IK_RATE_HZ = 60.0
 """Rate at which the reference IK is solved before splining, 1/s."""
 
-SCENARIOS = ("a", "b", "c", "d")
-DEFAULT_DURATION_S = {"a": 5.0, "b": 5.5, "c": 5.0, "d": 6.0}
+SCENARIOS = ("a", "b", "c", "d", "e")
+DEFAULT_DURATION_S = {"a": 5.0, "b": 5.5, "c": 5.0, "d": 6.0, "e": 6.0}
 """Default recorded length of each scenario, s."""
-MIN_DURATION_S = {"a": 2.0, "b": 5.0, "c": 2.0, "d": 4.5}
+MIN_DURATION_S = {"a": 2.0, "b": 5.0, "c": 2.0, "d": 4.5, "e": 4.5}
 """Shortest length each scenario's (time-scaled) plan stays slow enough to balance, s."""
 SCENARIO_NAMES = {
     "a": "squat_sway",
     "b": "single_support",
     "c": "box_lift",
     "d": "box_push",
+    "e": "box_drag",
 }
 
 FOOT_FRICTION = 1.0
@@ -193,8 +199,10 @@ class BoxSpec:
 
 BOX_C = BoxSpec((0.15, 0.15, 0.15), 4.0)
 """Scenario ``c``: a 0.3 m cube of 4 kg."""
-BOX_D = BoxSpec((0.15, 0.15, 0.5), 8.0, floor_friction=0.2)
-"""Scenario ``d``: a 0.3 × 0.3 × 1.0 m box of 8 kg that slides on the floor."""
+BOX_D = BoxSpec((0.2, 0.25, 0.45), 8.0, floor_friction=0.2)
+"""Scenarios ``d``, ``e``: a 0.4 × 0.5 × 0.9 m box of 8 kg that slides on the floor (deep
+enough that a push at the hands' height does not tip it: the floor's centre of pressure moves
+μ · 0.76 m = 0.15 m forward of 0.25 m)."""
 
 
 @dataclass(frozen=True)
@@ -696,7 +704,7 @@ class Scenario:
     posture : (nq,) posture prior for the IK (also its initial guess).
     box : the object, or None.
     weld : whether the box is welded to the hands.
-    box_on_floor : whether the box rests / slides on the floor (scenario d).
+    box_on_floor : whether the box rests / slides on the floor (scenarios d, e).
     slide : ``t → (2,)`` planned sliding direction of the box times a 0–1 ramp (zeros: none).
     """
 
@@ -817,10 +825,15 @@ HAND_R = {
     "left": np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
     "right": np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
 }
+# wrist axes pushing a box's back face: fingers up, palms forward (−y_W), thumbs inwards
+HAND_R_PUSH = {
+    "left": np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]),
+    "right": np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]),
+}
 
 
-def _box_hands(box_p: np.ndarray, box_R: np.ndarray, anchors: dict) -> dict:
-    return {s: (box_p + box_R @ anchors[s], box_R @ HAND_R[s]) for s in SIDES}
+def _box_hands(box_p: np.ndarray, box_R: np.ndarray, anchors: dict, hand_R=HAND_R) -> dict:
+    return {s: (box_p + box_R @ anchors[s], box_R @ hand_R[s]) for s in SIDES}
 
 
 def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int = 0) -> Scenario:
@@ -926,33 +939,51 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
             what += " and lowered back"
         return Scenario(name, D, targets, both, rest_posture(sm), box, True, False, what)
 
-    if name == "d":
+    if name in ("d", "e"):
         box = BOX_D
         m_b, mu = box.mass_kg, box.floor_friction
-        push = 0.10 * jitter()
         hx, hy, hz = box.half_size_m
-        y0 = st.pelvis_y - 0.36
-        anchors = {
-            "left": np.array([hx, hy - 0.06, hz - 0.05]),
-            "right": np.array([-hx, hy - 0.06, hz - 0.05]),
-        }
         T = {n: v * k for n, v in dict(p0=0.5, p1=2.5, q0=3.5, q1=5.5).items()}
         ramp = 0.3 * k  # friction builds up / fades over this time around each slide
-        hand_h = 2 * hz - 0.05
+        # ±1 per slide (+1 forward): d pushes twice, e pushes once and pulls back
+        second = 1.0 if name == "d" else -1.0
+        if name == "d":  # palms on the back face (towards the body), fingers up
+            push = 0.07 * jitter()
+            y0 = st.pelvis_y - 0.17 - hy
+            hand_h = 2 * hz - 0.14
+            anchors = {
+                "left": np.array([0.1, hy, hand_h - hz]),
+                "right": np.array([-0.1, hy, hand_h - hz]),
+            }
+            hand_R = HAND_R_PUSH
+        else:  # palms on the ±x faces near the back edge, fingers forward
+            push = 0.10 * jitter()
+            y0 = st.pelvis_y - 0.21 - hy
+            hand_h = 2 * hz - 0.05
+            anchors = {
+                "left": np.array([hx, hy - 0.06, hz - 0.05]),
+                "right": np.array([-hx, hy - 0.06, hz - 0.05]),
+            }
+            hand_R = HAND_R
+
+        def slides(f, t, lead: float = 0.0, lag: float = 0.0):
+            """``f`` over the first slide plus ``second`` times it over the second."""
+            return f(t, T["p0"], T["p1"], lead, lag) + second * f(t, T["q0"], T["q1"], lead, lag)
+
+        def travel(t, t0, t1, lead, lag):  # 0 → 1 over the slide [t0, t1]
+            return minjerk(t, t0, t1)
+
+        def bump(t, t0, t1, lead, lag):  # 0 → 1 → 0 around the slide [t0, t1]
+            return minjerk(t, t0 - lead, t0 + lag) - minjerk(t, t1 - lag, t1 + lead)
 
         def box_y(t):
-            return y0 - push * (minjerk(t, T["p0"], T["p1"]) - minjerk(t, T["q0"], T["q1"]))
+            return y0 - push * slides(travel, t)
 
         def slide(t):
-            fwd = minjerk(t, T["p0"], T["p0"] + ramp) - minjerk(t, T["p1"] - ramp, T["p1"])
-            back = minjerk(t, T["q0"], T["q0"] + ramp) - minjerk(t, T["q1"] - ramp, T["q1"])
-            return np.array([0.0, -(fwd - back)])  # forward is -y
+            return np.array([0.0, -slides(bump, t, 0.0, ramp)])  # forward is -y
 
-        def lean_profile(t):  # ±1: the lean leads and outlasts each slide (slow COM motion)
-            a, b = 0.5 * k, 0.3 * k
-            fwd = minjerk(t, T["p0"] - a, T["p0"] + b) - minjerk(t, T["p1"] - b, T["p1"] + a)
-            back = minjerk(t, T["q0"] - a, T["q0"] + b) - minjerk(t, T["q1"] - b, T["q1"] + a)
-            return fwd - back
+        def lean_profile(t):  # the lean leads and outlasts each slide (slow COM motion)
+            return slides(bump, t, 0.5 * k, 0.3 * k)
 
         def targets(t):
             bp = np.array([0.0, box_y(t), hz - LANDING_PRELOAD_M])
@@ -960,13 +991,21 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
             push_force = -mu * m_b * g * lean_profile(t)  # force the human applies on the box, y
             lean = push_force * hand_h / (m_h * g)  # the COM leans into the push
             c = st.center + np.array([0.0, lean])
-            return Targets(feet, c, st.pelvis_z, st.pelvis_R, _box_hands(bp, bR, anchors), (bp, bR))
+            hands = _box_hands(bp, bR, anchors, hand_R)
+            return Targets(feet, c, st.pelvis_z, st.pelvis_R, hands, (bp, bR))
 
+        if name == "d":
+            what = (
+                f"{m_b:.1f} kg box (friction {mu}) pushed twice {push:.3f} m forward over "
+                "the floor, palms welded to its back face"
+            )
+        else:
+            what = (
+                f"{m_b:.1f} kg box (friction {mu}) welded to the palms at its sides, pushed "
+                f"{push:.3f} m forward over the floor and pulled back"
+            )
         return Scenario(
-            name, D, targets, both, rest_posture(sm), box, True, True,
-            f"{m_b:.1f} kg box (friction {mu}) welded to the palms, pushed {push:.3f} m "
-            f"forward over the floor and pulled back",
-            slide,
+            name, D, targets, both, rest_posture(sm), box, True, True, what, slide
         )  # fmt: skip
 
     raise ValueError(f"unknown scenario {name!r}; choose from {SCENARIOS}")
@@ -1052,6 +1091,7 @@ class WholeBodyController:
         self.kp, self.kd, self.w = kp, kd, w
         self.unactuated = np.r_[0:6] if sm.box_dofs is None else np.r_[0:6, sm.box_dofs]
         self.weld_local = {}  # per side: (anchor in box frame, same point in wrist frame, R_rel)
+        self.push_height_m = 0.0  # mean height of the weld anchors above the box's bottom
         self.dq = np.zeros(nv)
         self.landed = np.ones(2, dtype=bool)
         self.last = {}
@@ -1077,6 +1117,8 @@ class WholeBodyController:
             m.eq_data[eq, 6:10] = _quat_wxyz(R_rel)
             m.eq_data[eq, 10] = 1.0
             self.weld_local[side] = (anchor_box, p_w, R_rel)
+        heights = [a[2] for a, _, _ in self.weld_local.values()]
+        self.push_height_m = float(np.mean(heights)) + sm.box.half_size_m[2]
 
     def __call__(self, data, n: int) -> np.ndarray:
         sm, ref, g = self.sm, self.ref, self.g
@@ -1150,14 +1192,17 @@ class WholeBodyController:
                         reg.append(({s + r: 1.0}, g.reg_force, 0.0))
             if self.sc.box_on_floor:
                 # the floor's force on the box is a modelled, known force (not a constraint):
-                # the weight at the bottom centre and Coulomb friction along the planned slide
+                # the weight and Coulomb friction along the planned slide, at the centre of
+                # pressure that balances the push's moment (a rigid floor's: the hands then
+                # need only push, not hold the box upright)
                 hz = sm.box.half_size_m[2]
-                p = data.xpos[bb] - Rb[:, 2] * hz
-                J = self.jac.at(data, bb, p)
                 N = sm.box.mass_kg * float(np.linalg.norm(m.opt.gravity))
                 mu = sm.box.floor_friction
                 slide = ref.slide[n]
                 f = np.array([-mu * N * slide[0], -mu * N * slide[1], N])
+                cop = -(f[0:2] / N) * self.push_height_m
+                p = data.xpos[bb] - Rb[:, 2] * hz + np.array([cop[0], cop[1], 0.0])
+                J = self.jac.at(data, bb, p)
                 q_ext += J[:3].T @ f
 
         Phi = np.hstack(phi) if phi else np.zeros((nv, 0))
@@ -1378,7 +1423,7 @@ def run_scenario(
     """Build, settle, simulate and record scenario ``name``; see :func:`simulate`."""
     t_wall = time.perf_counter()
     body = nominal_body()
-    box = {"c": BOX_C, "d": BOX_D}.get(name)
+    box = {"c": BOX_C, "d": BOX_D, "e": BOX_D}.get(name)
     sm = build_sim_model(body, box)
     sc = scenario(sm, name, duration_s, seed)
     ref = build_reference(sm, sc)
@@ -1643,7 +1688,7 @@ def simulate(
     Parameters
     ----------
     scenario : ``"a"`` squat and sway, ``"b"`` single support, ``"c"`` box lift, ``"d"`` box
-        push (see the module docstring).
+        push, ``"e"`` box drag by a side grasp (see the module docstring).
     duration_s : recorded length, s (default :data:`DEFAULT_DURATION_S`; the plan's timeline
         is scaled to it, down to :data:`MIN_DURATION_S`).
     out_dir : when given, files go to ``out_dir / "<scenario>_<name>" / {seq,truth}.npz``.
@@ -1672,7 +1717,7 @@ def simulate(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pipelines.simulate {a,b,c,d,all} --out DIR [--duration S] [--seed N]``."""
+    """``python -m pipelines.simulate {a,b,c,d,e,all} --out DIR [--duration S] [--seed N]``."""
     parser = argparse.ArgumentParser(description="simulate ground-truth force sequences")
     parser.add_argument("scenario", choices=[*SCENARIOS, "all"])
     parser.add_argument("--out", type=Path, required=True, help="output folder")

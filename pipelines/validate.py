@@ -1,7 +1,8 @@
 """`make validate`: the solver against MuJoCo simulations with known forces (issue #4 targets).
 
 For each scenario of :mod:`pipelines.simulate` (``a`` squat and sway, ``b`` single support,
-``c`` box lift, ``d`` box push): simulate, label with ``forcelabel``'s own path
+``c`` box lift, ``d`` box push; ``e``, a box dragged by a side grasp, is a force the contact
+law cannot make and is run only when asked for): simulate, label with ``forcelabel``'s own path
 (:func:`forcelabel.labeling.label_sequence`), and compare with the truth, dropping
 :data:`TRIM_FRAMES` frames at each end. Printed per case, with the targets:
 

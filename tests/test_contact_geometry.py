@@ -32,7 +32,13 @@ def test_standing_inputs_are_still_and_on_the_ground():
     assert np.abs(inputs.signed_distance_m[:, sole]).max() < 0.01
     assert inputs.signed_distance_m[:, ~sole].min() > 0.15
     np.testing.assert_allclose(inputs.normal, np.broadcast_to([0, 0, 1.0], inputs.normal.shape))
-    assert np.abs(inputs.v_rel_mps).max() < 1e-10 and np.abs(inputs.friction_source).max() < 1e-9
+    assert np.abs(inputs.v_rel_mps).max() < 1e-10
+    # the static-friction source is the body's a_com − g: still, it is −g (no tangential part)
+    np.testing.assert_allclose(
+        inputs.friction_source,
+        np.broadcast_to([0, 0, G], inputs.friction_source.shape),
+        atol=1e-9,
+    )
     np.testing.assert_allclose(inputs.p_rel_m[..., 2], inputs.signed_distance_m, atol=1e-15)
 
 
@@ -78,3 +84,34 @@ def unit_forces(inputs, cfg, unit_coeff, t):
         rep(inputs.v_rel_mps),
         rep(inputs.friction_source),
     )
+
+
+def test_scene_friction_follows_the_body_not_the_planted_foot():
+    """Arms swinging, feet planted: the COM accelerates forward and back, the soles do not.
+    The default source is the body's a_com − g (root-force row / mass, the same at every
+    point), so a sole's static friction (ρ only) points along the COM's horizontal
+    acceleration; the paper's source (the point's own p̈) is zero there: no direction."""
+    seq = validate_sequence(
+        standing_motion(31, arm_amplitude_rad=1.0, arm_frequency_hz=2.0), "swing"
+    )
+    body = build_body(seq)
+    dyn = body_dynamics(body, body_trajectory(seq, body.model))
+    inputs = scene_contact_inputs(body, dyn, GroundPlane(0.0))
+    expected = dyn.tau_id[:, ROOT_FORCE] / body.total_mass_kg
+    np.testing.assert_allclose(
+        inputs.friction_source,
+        np.broadcast_to(expected[:, None, :], inputs.friction_source.shape),
+        atol=1e-12,
+    )
+    sole = np.array(["heel" in n or "ball" in n for n in inputs.names])
+    t = int(np.argmax(np.linalg.norm(expected[:, :2], axis=1)))
+    horizontal = expected[t, :2]
+    assert np.linalg.norm(horizontal) > 0.1  # m/s², well above the source's ε (0.05)
+    coeff = np.zeros((seq.num_frames, len(inputs.names), 4))
+    coeff[..., 2] = 1000.0  # ρ, N/m
+    f, _ = inputs.forces(ContactLawConfig(), coeff)
+    for c in np.nonzero(sole)[0]:
+        cos = f[t, c, :2] @ horizontal / (np.linalg.norm(f[t, c, :2]) * np.linalg.norm(horizontal))
+        assert cos > 0.999
+    paper = scene_contact_inputs(body, dyn, GroundPlane(0.0), "point_acceleration")
+    assert np.abs(paper.friction_source[:, sole, :2]).max() < 1e-6
