@@ -83,6 +83,11 @@ class SolverConfig:
         between the hands at the κ prior), box push (d) 335 → 59 → 58; squat (a) 1.2 → 1.27 →
         1.15; ground and hand forces unchanged or better.
     mu_max : upper bound of μ.
+    first_start : where the first window starts, every coefficient as a multiple of its
+        prior (later windows start from the previous one). Measured (``pipelines/validate.py``,
+        default durations; joint-torque RMSE N·m, box lift (c) / hand-force RMSE % of the
+        box's weight, box push (d)): 1 → 1.47 / 17.5; 0.1 → 1.30 / 14.4; 0.01 → 1.36 / 14.0;
+        the same speed.
     expand : expand the window NLP's cost, constraints and their derivatives to CasADi SX
         (the Hessian is built per frame either way, see :mod:`forcelabel.solve`). Measured on a
         60-frame window of 38 points: no faster evaluations, and a slower build.
@@ -113,6 +118,7 @@ class SolverConfig:
     mu_prior: float = 0.5
     mu_max: float = 2.0
     prior_target: tuple = (0.0, 0.0, 0.0, 0.0)
+    first_start: float = 0.1
     expand: bool = False
     ipopt: dict = field(
         default_factory=lambda: {
@@ -145,6 +151,11 @@ class SolverConfig:
                 f"(one per coefficient {COEFFICIENTS}), got {list(self.prior_target)}"
             )
         object.__setattr__(self, "prior_target", target)
+        if not 0 < self.first_start <= self.mu_max / self.mu_prior:
+            raise ValueError(
+                f"config [solver]: first_start must be > 0 and <= mu_max / mu_prior "
+                f"({self.mu_max / self.mu_prior:g}, μ's bound), got {self.first_start}"
+            )
 
 
 @dataclass(frozen=True)

@@ -144,6 +144,18 @@ class ContactLawConfig:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 
+    def reach_m(self, tolerance: float = 1e-6) -> float:
+        """Distance from the surface beyond which the distance gate is below ``tolerance``, m:
+        a point farther than this makes no force, whatever its coefficients."""
+        return self.d0_m + float(np.log((1.0 - tolerance) / tolerance)) / self.alpha_per_m
+
+    def gate_distance_m(self, p_rel_m: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """The distance the distance gate sees, (...,) m, for ``p_rel_m`` and ``normal``
+        (..., 3): ``p̃ᵀn`` (InterPhys), the height ``p̃_z`` above the plane (PhysPT)."""
+        if self.model == "physpt":
+            return np.asarray(p_rel_m)[..., 2]
+        return np.einsum("...i,...i->...", p_rel_m, normal)
+
     def gates_kinetic(self, group: str) -> bool:
         """Whether kinetic friction is gated by sliding for points of ``group``."""
         if group not in CONTACT_GROUPS:
@@ -163,7 +175,10 @@ class ContactLawConfig:
 
 
 def _sigmoid(x):
-    return 1.0 / (1.0 + ca.exp(-x))
+    """The logistic ``1 / (1 + e^{−x})``, written with ``tanh`` so that neither it nor its
+    derivative overflows far from the surface (``e^{−x}`` is inf past x ≈ −709: a point 1.4 m
+    away at α = 500/m, and inf/inf in the derivative is NaN)."""
+    return 0.5 * (1.0 + ca.tanh(0.5 * x))
 
 
 def _norm(v, eps: float):

@@ -20,7 +20,8 @@ coefficients (``smooth_coefficients``, by default κ only), both measured in
   the joint torques are whatever remains, and only their size is penalised.
 
 Bounds: ``κ, δ ≥ 1e-6 × prior`` (> 0), ``ρ ≥ 0``, ``0 ≤ μ ≤ μ_max``; the normal force of every
-point is kept ≥ −1 N (no adhesion).
+point is kept ≥ −1 N (no adhesion). A point out of reach of its surface in a whole window gets
+the lower bounds (it makes no force).
 
 What makes it fast, each measured on a simulated 10 s box lift (38 points):
 
@@ -34,6 +35,11 @@ What makes it fast, each measured on a simulated 10 s box lift (38 points):
   same 102 iterations and the same solution, at 85–88 frames/s against 88–101 substituted.
 - Derivatives built for one frame and mapped (:func:`window_nlp`), short windows and a small
   barrier start from a consistent warm start (:class:`forcelabel.config.SolverConfig`).
+- Points out of the law's reach in a whole window (distance gate < 1e-6,
+  :meth:`ProblemData.out_of_reach`) make no force: their coefficients are fixed at their
+  lower bounds through the bounds, and IPOPT drops fixed variables, so one built solver still
+  serves every window. 92–94 → 112–134 frames/s on the box lift (of its 38 points, the ones
+  on the back, buttocks, thighs and the carried box's hull), the same iterates.
 
 Structure: the sequence is cut into overlapping windows of a fixed number of frames; one IPOPT
 solver is built per window shape (all data are parameters) and cached, so every window and
@@ -139,6 +145,13 @@ class ProblemData:
         moves = np.any(self.joint_map != 0, axis=(0, 2))  # (H, 69): point moves joint column
         coupling = (moves.astype(int) @ moves.T.astype(int)) > 0
         return tuple(bool(c) for c in coupling.ravel())
+
+    def out_of_reach(self, start: int, stop: int, law) -> np.ndarray:
+        """(C,) whether each point is beyond the law's reach (its distance gate < 1e-6,
+        :meth:`ContactLawConfig.reach_m`) in every frame of [start, stop): it makes no force."""
+        geo = self.geometry[start:stop]
+        distance = law.gate_distance_m(geo[..., 0:3], geo[..., 3:6])
+        return np.all(distance > law.reach_m(), axis=0)
 
     def window_shape(self, num_frames: int) -> WindowShape:
         return WindowShape(
@@ -270,14 +283,23 @@ class WindowSolver:
     """One frame's constraints (v, p) → g: the normal forces', then the residuals'."""
     _mapped: dict = field(default_factory=dict, repr=False)
 
-    def solve(self, v0: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, str, int]:
+    def solve(
+        self, v0: np.ndarray, params: np.ndarray, frozen: np.ndarray | None = None
+    ) -> tuple[np.ndarray, str, int]:
         """Solve one window from ``v0`` (W, nvf) with ``params`` (P, W): the solution (W,
-        nvf), IPOPT's return status and its iteration count."""
+        nvf), IPOPT's return status and its iteration count. Points marked in ``frozen``
+        (C,) keep their coefficients at their lower bounds (IPOPT drops fixed variables)."""
+        lbx, ubx = self.lbx, self.ubx
+        if frozen is not None and frozen.any():
+            fixed = np.zeros(v0.shape, dtype=bool)  # (W, nvf)
+            fixed[:, : 4 * self.shape.num_points] = np.repeat(frozen, 4)[None, :]
+            ubx = np.where(fixed.reshape(-1), lbx, ubx)
+            v0 = np.where(fixed, lbx.reshape(v0.shape), v0)
         out = self.solver(
             x0=v0.reshape(-1),  # frame-major = column-major vec of V (nvf, W)
             p=params.reshape(-1, order="F"),
-            lbx=self.lbx,
-            ubx=self.ubx,
+            lbx=lbx,
+            ubx=ubx,
             lbg=self.lbg,
             ubg=self.ubg,
         )
@@ -459,26 +481,30 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
     built = build_window_solver(shape, json.dumps(cfg.to_dict(), sort_keys=True))
     nvf = shape.num_vars_frame
     start_time = time.perf_counter()
-    prior_frame = np.concatenate([np.ones(4 * C), np.zeros(nvf - 4 * C)])
-    solution = np.tile(prior_frame, (T, 1))  # (T, nvf)
+    first = np.full(4 * C, cfg.solver.first_start)
+    start_frame = np.concatenate([first, np.zeros(nvf - 4 * C)])
+    solution = np.tile(start_frame, (T, 1))  # (T, nvf)
     have = np.zeros(T, dtype=bool)
     result = SolveResult(np.zeros((T, C, 4)))
     starts = window_starts(T, W, cfg.solver.window_overlap)
     for k, s0 in enumerate(starts):
         frames = slice(s0, s0 + W)
         # Warm start: solved frames keep their values, new ones start from the last solved
-        # frame (motion is continuous), the very first window from the priors.
-        last = solution[s0 - 1 + int(have[s0 : s0 + W].sum())] if k > 0 else prior_frame
+        # frame (motion is continuous), the very first window from first_start × the priors.
+        last = solution[s0 - 1 + int(have[s0 : s0 + W].sum())] if k > 0 else start_frame
         x0 = np.where(have[frames, None], solution[frames], last[None, :])
         params = data.frame_parameters(s0, s0 + W)
         new = ~have[frames]
         x0[new] = built.consistent(x0[new], params[:, new])
-        x, status, iterations = built.solve(x0, params)
+        # Points out of reach in the whole window make no force: their coefficients stay at
+        # the lower bounds and drop out of IPOPT's problem.
+        frozen = data.out_of_reach(s0, s0 + W, cfg.contact_law)
+        x, status, iterations = built.solve(x0, params, frozen)
         if status not in SUCCESS and cfg.solver.retry_ipopt:
             # A window that did not converge: once more from the same start, with the
             # retry's options (by default the barrier starting higher), the better one kept.
             retry = build_window_solver(shape, _retry_config_json(cfg))
-            x_r, status_r, iterations_r = retry.solve(x0, params)
+            x_r, status_r, iterations_r = retry.solve(x0, params, frozen)
             result.retried.append(k)
             iterations += iterations_r
             if status_r in SUCCESS:

@@ -31,6 +31,8 @@ def test_toml_round_trip_and_defaults(tmp_path):
         ("[filter]\nwindow_frames = 8\n", "odd"),
         ("[contact_law\n", "not valid TOML"),
         ('[solver]\nsmooth_coefficients = ["kapa"]\n', "smooth_coefficients"),
+        ("[solver]\nfirst_start = 0.0\n", "first_start"),
+        ('[contact_law]\nscene_friction_source = "foot"\n', "scene_friction_source"),
     ],
 )
 def test_bad_config_is_a_clear_error(tmp_path, text, word):

@@ -256,3 +256,16 @@ def test_config_round_trip_and_unknown_keys():
         ContactLawConfig(alpha_per_m=-1.0)
     with pytest.raises(ValueError):
         ContactLawConfig(model="brubaker")
+
+
+def test_far_from_the_surface_the_law_and_its_derivatives_are_finite_zeros():
+    """2 m above the ground (α (d − d0) ≈ 1000: e^{1000} overflows): no force, and every
+    derivative is 0, not NaN (the solver's gradients and sensitivities see them)."""
+    law = contact_force_function(ContactLawConfig(), "scene")
+    args = [ca.DM([2e4, 2e2, 1e3, 0.5]), ca.DM([0.1, 0.0, 2.0]), ca.DM([0, 0, 1.0]),
+            ca.DM([0.1, 0.0, -0.2]), ca.DM([0.5, 0.0, 9.8])]  # fmt: skip
+    force = np.asarray(law(*args)[0])
+    assert np.all(np.isfinite(force)) and np.abs(force).max() < 1e-300
+    jac = law.jacobian()
+    for block in jac(*args, *law(*args)):
+        assert np.all(np.isfinite(np.asarray(block)))

@@ -217,3 +217,22 @@ def test_new_frames_start_consistent_with_the_law_and_the_residuals():
     equalities = g[C:]  # after the normal forces' inequalities
     assert equalities.shape[0] == R
     np.testing.assert_allclose(equalities, 0.0, atol=1e-12)
+
+
+def test_points_out_of_reach_are_frozen_and_change_nothing(standing_labels, monkeypatch):
+    """Standing: the points off the ground (buttocks, backs, thighs, palms: ≥ 15 cm up, far
+    beyond the gate's reach of d0 + 2.8 cm) are frozen at their lower bounds, and the forces
+    and joint torques equal a solve with every point free (to 1e-3 N, 1e-3 N·m)."""
+    from forcelabel.solve import ProblemData
+
+    seq, _, labels = standing_labels
+    a = labels.arrays
+    off = np.array(["heel" not in n and "ball" not in n and "toe" not in n for n in a["names_s"]])
+    lower = np.array([1e-6 * CFG.solver.kappa_prior, 1e-6 * CFG.solver.delta_prior, 0.0, 0.0])
+    np.testing.assert_allclose(a["A"][:, off], np.broadcast_to(lower, a["A"][:, off].shape))
+    assert not np.allclose(a["A"][:, ~off], lower)
+    monkeypatch.setattr(ProblemData, "out_of_reach", lambda self, *args: np.zeros(0, bool))
+    free = label_sequence(seq, CFG).arrays
+    assert not np.allclose(free["A"][:, off], lower)  # the points were free this time
+    np.testing.assert_allclose(free["lambda_s"], a["lambda_s"], atol=1e-3)
+    np.testing.assert_allclose(free["tau"], a["tau"], atol=1e-3)
