@@ -5,9 +5,8 @@ fresh folder, timed from start to exit: reading and planning, worker start-up, *
 build** (CasADi + IPOPT, once per window shape per worker process: a built solver cannot be
 shared between processes, so 2 jobs build it twice, side by side), the solves, the shard
 writes and the index. The full benchmark labels the sample's four small-box sequences (304
-frames, one window shape): the two large-box pushes stop at IPOPT's iteration limit (the known
-non-converging case, see README "Validation") and take ~10× longer per frame, which would
-measure that failure rather than the pipeline. ``quick`` labels the two shortest (61 + 76
+frames, one window shape, so each worker builds one solver; the two large-box pushes have
+another shape, whose build would be most of their cost). ``quick`` labels the two shortest (61 + 76
 frames), the smallest subset that gives both workers a sequence. Scaling efficiency =
 fps₂ / (2 · fps₁); with one build per worker and 2 cores, the build (the ``build_s`` field,
 per worker) bounds it.

@@ -87,7 +87,12 @@ class ContactLawConfig:
     ----------
     model : ``"interphys"`` (the paper's law) or ``"physpt"`` (the ablation's).
     d0_m : contact buffer: the spring's rest offset above the surface and the distance gate's
-        centre, m.
+        centre, m. A point floating more than ``d0`` above a surface it rests on cannot carry
+        weight (the spring would pull): raise it for captures whose contacts float (1–2 cm is
+        common for fitted mocap). Measured on the simulations (exact kinematics,
+        ``pipelines/validate.py``): 10 mm → 5 mm, force on the truly lifted foot (b) 2.8 →
+        1.95 % of body weight; joint-torque RMSE (a, b, c, d) 0.77, 1.13, 1.30, 1.04 → 0.75,
+        0.93, 1.08, 0.94 N·m; box-push hand force (d) 14.4 → 12.2 % of the box's weight.
     d1_m : penetration depth at which the deep-penetration gate is half closed, m.
     alpha_per_m : sharpness of the distance gate, 1/m; 500 → the gate goes from 0.99 to 0.01
         over 2 cm around ``d0``.
@@ -113,7 +118,7 @@ class ContactLawConfig:
     """
 
     model: str = "interphys"
-    d0_m: float = 0.01
+    d0_m: float = 0.005
     d1_m: float = 0.03
     alpha_per_m: float = 500.0
     beta_per_m: float = 500.0

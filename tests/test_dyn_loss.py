@@ -150,7 +150,7 @@ def test_a_template_from_the_store_rebuilds_the_same_body(cases, tmp_path):
 
 
 def test_object_forces_enter_through_the_hand_jacobians(cases):
-    """A box whose top face stays 5 mm under the right palm; only that point gets a spring
+    """A box whose top face stays 3 mm under the right palm; only that point gets a spring
     (κ only): the law gives gate · κ (d0 − d) along +z, and the residual drops by exactly its
     generalized force."""
     case = cases["sub1_box_000"]
@@ -160,7 +160,7 @@ def test_object_forces_enter_through_the_hand_jacobians(cases):
     palm = body.hand_points.names.index("right_palm")
     joint, offset = body.hand_points.joint[[palm]], body.hand_points.offset_m[[palm]]
     p = point_positions(dyn, joint, offset)[:, 0]
-    gap, half, T = 0.005, 0.15, len(Q)
+    gap, half, T = 0.003, 0.15, len(Q)
     box = dict(
         obj_verts=case.seq.obj.verts_m,
         obj_faces=case.seq.obj.faces,
@@ -186,7 +186,7 @@ def test_object_forces_enter_through_the_hand_jacobians(cases):
     d = gap
     gate = 1 / (1 + np.exp(law.alpha_per_m * (d - law.d0_m)))
     gate /= 1 + np.exp(-law.beta_per_m * (d + law.d1_m))
-    want = gate * 2.0e4 * (law.d0_m - d)  # ≈ 92 N up on the hand
+    want = gate * 2.0e4 * (law.d0_m - d)  # ≈ 30 N up on the hand
     f = with_box.lambda_o
     assert np.abs(np.delete(f, palm, axis=1)).max() == 0.0
     inner = slice(6, T - 6)  # the box track's smoothing is one-sided at the ends

@@ -9,7 +9,7 @@ import pytest
 
 from forcelabel.cli import EXIT_BAD_INPUT, main
 from forcelabel.config import Config, SolverConfig
-from forcelabel.contact_law import COEFFICIENTS
+from forcelabel.contact_law import COEFFICIENTS, ContactLawConfig
 from forcelabel.label_store import array_shapes
 from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import WindowShape, window_nlp, window_starts
@@ -151,7 +151,7 @@ def test_cli_writes_the_output_contract(tmp_path, capsys):
             assert f[key].shape == shape, key
         meta = json.loads(str(f["meta"]))
     assert meta["config"]["solver"]["window_frames"] == 20
-    assert meta["config"]["contact_law"]["d0_m"] == pytest.approx(0.01)
+    assert meta["config"]["contact_law"]["d0_m"] == ContactLawConfig().d0_m
     assert meta["body"]["inertia_source"] == "de_leva" and "forcelabel_version" in meta
 
 
@@ -222,7 +222,8 @@ def test_new_frames_start_consistent_with_the_law_and_the_residuals():
 def test_points_out_of_reach_are_frozen_and_change_nothing(standing_labels, monkeypatch):
     """Standing: the points off the ground (buttocks, backs, thighs, palms: ≥ 15 cm up, far
     beyond the gate's reach of d0 + 2.8 cm) are frozen at their lower bounds, and the forces
-    and joint torques equal a solve with every point free (to 1e-3 N, 1e-3 N·m)."""
+    and joint torques equal a solve with every point free to 2e-5 of body weight (N, and N·m
+    per 1 m): IPOPT's tol (1e-6, scaled) fixes the feet's flat load split to ~1e-5 of it."""
     from forcelabel.solve import ProblemData
 
     seq, _, labels = standing_labels
@@ -234,5 +235,6 @@ def test_points_out_of_reach_are_frozen_and_change_nothing(standing_labels, monk
     monkeypatch.setattr(ProblemData, "out_of_reach", lambda self, *args: np.zeros(0, bool))
     free = label_sequence(seq, CFG).arrays
     assert not np.allclose(free["A"][:, off], lower)  # the points were free this time
-    np.testing.assert_allclose(free["lambda_s"], a["lambda_s"], atol=1e-3)
-    np.testing.assert_allclose(free["tau"], a["tau"], atol=1e-3)
+    tol = 2e-5 * float(seq.body_mass_kg) * G
+    np.testing.assert_allclose(free["lambda_s"], a["lambda_s"], atol=tol)
+    np.testing.assert_allclose(free["tau"], a["tau"], atol=tol)
