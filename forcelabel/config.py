@@ -98,6 +98,9 @@ class SolverConfig:
         made consistent with them, :meth:`forcelabel.solve.WindowSolver.consistent`).
         Measured on the 10 s box lift (20/4 windows): ``mu_init`` 1e-4 → 1e-6 → 1e-8 → 1e-10,
         273 → 147 → 102 → 215 iterations, 35 → 62 → 74–96 → 47–55 frames/s, the same forces.
+        The joint-torque term is tiny next to IPOPT's ``tol``; ``obj_scaling_factor = 10``
+        resolves it further: measured box-lift (c) joint-torque RMSE 1.08 → 0.43 N·m (a, b, d
+        unchanged), at 1.3–2× the solve time (box lift 126 → 91–108 frames/s).
     retry_ipopt : options over ``ipopt`` for a second solve of a window that did not
         converge (from the same start; kept if it converges). Measured: with ``mu_init``
         1e-8 one window in tens stops at the iteration limit, and succeeds from 1e-4.
