@@ -25,6 +25,9 @@ from forcelabel.contact_law import (
 from forcelabel.contact_points import ContactPoints
 from forcelabel.dynamics import ROOT_FORCE, BodyDynamics, point_jacobians, point_motion
 
+PLANTED_SPEED_MPS = 0.02
+"""A candidate point slower than this (m/s) counts as planted for the ground calibration."""
+
 
 @dataclass(frozen=True)
 class ContactInputs:
@@ -148,3 +151,23 @@ def object_scene_inputs(obj_dyn, points_O_m: np.ndarray, scene) -> ContactInputs
     return _against(
         names, p, p_dot, p_ddot, scene, lambda acc, hit: acc - hit.a_W, None, "object_scene"
     )
+
+
+def planted_ground_offset_m(
+    points_W: np.ndarray, velocity_W: np.ndarray, ground_z_m: float, limit_m: float
+) -> float:
+    """How far above the ground plane ``ground_z_m`` the planted points rest, m (< 0: below).
+
+    Per frame, the lowest of the points ``points_W`` (T, C, 3) m slower than
+    :data:`PLANTED_SPEED_MPS` (``velocity_W`` (T, C, 3) m/s); the median over the frames that
+    have one. 0 when no frame has one or the median is beyond ``limit_m``: those points do not
+    rest on that ground (a person sitting, lying on a bed).
+    """
+    height = np.asarray(points_W)[..., 2] - ground_z_m
+    slow = np.linalg.norm(velocity_W, axis=-1) < PLANTED_SPEED_MPS
+    lowest = np.where(slow, height, np.inf).min(axis=1)
+    lowest = lowest[np.isfinite(lowest)]
+    if lowest.size == 0:
+        return 0.0
+    offset = float(np.median(lowest))
+    return offset if abs(offset) <= limit_m else 0.0

@@ -115,6 +115,11 @@ class ContactLawConfig:
         paper's form leaves the ground almost no static friction. Measured on the simulated
         squat and sway (``pipelines/simulate.py`` scenario a): ground-force RMSE 0.28 → 0.07 %
         of body weight, joint torques 1.14 → 0.78 N·m, median root residual 0.034 → 0.001 %.
+    ground_calibration_m : the most the ground plane is moved, m, to where the sequence's
+        planted points rest (:func:`forcelabel.contact_geometry.planted_ground_offset_m`; 0
+        turns it off). A capture whose feet float by more than ``d0`` would otherwise leave
+        the ground unable to carry the body. Measured on the simulated squat (a) lifted by
+        6 mm: root residual median 99.9 % of body weight uncalibrated, 0.001 % calibrated.
     """
 
     model: str = "interphys"
@@ -128,6 +133,7 @@ class ContactLawConfig:
     eps_source: float = 0.05
     kinetic_gate: str = "hand"
     scene_friction_source: str = "required_force"
+    ground_calibration_m: float = 0.02
 
     def __post_init__(self) -> None:
         if self.scene_friction_source not in SCENE_FRICTION_SOURCES:
@@ -145,7 +151,7 @@ class ContactLawConfig:
         for name in ("alpha_per_m", "beta_per_m", "gamma_s_per_m", "eps", "eps_source"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"contact law: {name} must be > 0, got {getattr(self, name)}")
-        for name in ("d0_m", "d1_m", "v0_mps"):
+        for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 

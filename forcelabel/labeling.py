@@ -22,6 +22,7 @@ from forcelabel.contact_geometry import (
     ContactInputs,
     hand_contact_inputs,
     object_scene_inputs,
+    planted_ground_offset_m,
     scene_contact_inputs,
 )
 from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force
@@ -91,6 +92,8 @@ class Stages:
     obj_dyn: object = None
     obj_scene_in: ContactInputs | None = None
     obj_weight_N: float = 1.0
+    ground_offset_m: float = 0.0
+    """How far the ground plane was moved to the planted points (m, up > 0)."""
 
 
 def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
@@ -107,7 +110,15 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     scene = Scene.from_sequence(seq)
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source)
-    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in)
+    offset, limit = 0.0, cfg.contact_law.ground_calibration_m
+    if seq.scene.ground_z_m is not None and limit > 0:
+        # the ground plane moves to where the planted points rest (capture height error)
+        ground = seq.scene.ground_z_m
+        offset = planted_ground_offset_m(scene_in.points_W, scene_in.v_rel_mps, ground, limit)
+        if offset != 0.0:
+            scene = Scene.from_sequence(seq, offset)
+            scene_in = scene_contact_inputs(body, dyn, scene, source)
+    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset)
     obj = seq.obj
     if obj is None:
         return stages
@@ -239,6 +250,7 @@ def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) 
         "config_digest": cfg.digest(),
         "body": st.body.describe(),
         "object": None if st.obj_body is None else st.obj_body.describe(),
+        "ground_offset_m": st.ground_offset_m,
         "solver": {
             "status": result.status,
             "iterations": result.iterations,

@@ -238,3 +238,41 @@ def test_points_out_of_reach_are_frozen_and_change_nothing(standing_labels, monk
     tol = 2e-5 * float(seq.body_mass_kg) * G
     np.testing.assert_allclose(free["lambda_s"], a["lambda_s"], atol=tol)
     np.testing.assert_allclose(free["tau"], a["tau"], atol=tol)
+
+
+def test_floating_feet_are_put_back_on_the_ground():
+    """Standing with the whole capture 8 mm too high (more than the 5 mm contact buffer): the
+    ground plane moves up to the planted soles (meta ``ground_offset_m`` = 8 mm) and carries
+    m g; without the calibration no spring can push from 8 mm and the root is left with most
+    of the weight."""
+    from forcelabel.contact_law import ContactLawConfig as Law
+    from forcelabel.sequence import validate_sequence
+    from pipelines.synthetic import standing_motion
+
+    motion = standing_motion(20)
+    motion["root_pos"] = motion["root_pos"] + np.array([0.0, 0.0, 0.008])
+    seq = validate_sequence(motion, "floating")
+    weight = float(seq.body_mass_kg) * G
+    labels = label_sequence(seq, CFG)
+    assert labels.meta["ground_offset_m"] == pytest.approx(0.008, abs=1e-6)
+    np.testing.assert_allclose(labels.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
+    assert labels.quality["root_force_pct_bw_median"] < 0.1
+    off = Config(contact_law=Law(ground_calibration_m=0.0), solver=CFG.solver)
+    uncalibrated = label_sequence(seq, off)
+    assert uncalibrated.meta["ground_offset_m"] == 0.0
+    assert uncalibrated.quality["root_force_pct_bw_median"] > 50.0
+
+
+def test_ground_offset_only_from_planted_points_within_the_limit():
+    from forcelabel.contact_geometry import planted_ground_offset_m
+
+    T, C = 10, 3
+    points = np.zeros((T, C, 3))
+    points[..., 2] = [0.004, 0.30, 0.90]  # a sole 4 mm up, a knee, a hand
+    still = np.zeros((T, C, 3))
+    assert planted_ground_offset_m(points, still, 0.0, 0.02) == pytest.approx(0.004)
+    moving = still.copy()
+    moving[:, 0, 0] = 0.5  # the sole slides: the lowest slow point is the knee, 0.3 m up
+    assert planted_ground_offset_m(points, moving, 0.0, 0.02) == 0.0  # beyond the limit
+    assert planted_ground_offset_m(points, moving + 1.0, 0.0, 0.02) == 0.0  # nothing slow
+    assert planted_ground_offset_m(points, still, 0.01, 0.02) == pytest.approx(-0.006)

@@ -48,17 +48,17 @@ class Scene:
         return f"Scene({list(self.surfaces)!r})"
 
     @classmethod
-    def from_sequence(cls, seq: Sequence) -> Scene:
+    def from_sequence(cls, seq: Sequence, ground_offset_m: float = 0.0) -> Scene:
         """The scene of a :class:`forcelabel.sequence.Sequence` (its ``StaticScene``).
 
-        In this order: the ground plane at ``ground_z_m`` (none when ``None``), the scene
-        mesh ``verts_m``/``faces`` (shared through :meth:`TriangleMesh.cached`), the voxel grid
-        ``occupancy``/``origin_m``/``voxel_size_m``.
+        In this order: the ground plane at ``ground_z_m + ground_offset_m`` (none when
+        ``ground_z_m`` is ``None``), the scene mesh ``verts_m``/``faces`` (shared through
+        :meth:`TriangleMesh.cached`), the voxel grid ``occupancy``/``origin_m``/``voxel_size_m``.
         """
         st = seq.scene
         surfaces: list[Surface] = []
         if st.ground_z_m is not None:
-            surfaces.append(GroundPlane(st.ground_z_m))
+            surfaces.append(GroundPlane(st.ground_z_m + ground_offset_m))
         if st.verts_m is not None and st.faces is not None:
             surfaces.append(TriangleMesh.cached(st.verts_m, st.faces))
         if st.occupancy is not None:
