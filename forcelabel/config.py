@@ -73,15 +73,16 @@ class SolverConfig:
         with prior 1e-4 left 0.5–0.9 % of body weight unexplained after 100 iterations;
         1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
-    prior_target : where the prior term pulls each coefficient ``(κ, δ, ρ, μ)``, as a multiple of
-        its prior (the priors stay the variables' scales). By default every coefficient is pulled to
-        0, so a force exists only where the motion needs it: at its prior, κ alone made 200 N at a
-        touching point (κ·d0, d0 = 1 cm) and ρ 10 N of static friction (ρ·d0), and keeping such a
-        force was cheaper for the solve than the joint torques of carrying it. Measured
-        (``pipelines/validate.py``, default durations; joint-torque RMSE, N·m): (1, 1, 1, 1) → (1,
-        1, 0, 0) → (0, 0, 0, 0): box lift (c) 17.3 → 6.4 → 1.4 (a squeeze between the hands at the κ
-        prior), box push (d) 335 → 59 → 58; squat (a) 1.2 → 1.27 → 1.15; ground and hand forces
-        unchanged or better.
+    prior_target : where the prior term pulls each coefficient ``(κ, δ, ρ, μ)``, as a multiple
+        of its prior (the priors stay the variables' scales). By default every coefficient is
+        pulled to 0, so a force exists only where the motion needs it: at its prior, κ alone
+        made 200 N at a touching point (κ·d0, d0 = 1 cm) and ρ 10 N of static friction (ρ·d0),
+        and keeping such a force was cheaper for the solve than the joint torques of carrying
+        it. Measured (``pipelines/validate.py``, default durations; joint-torque RMSE, N·m): (1,
+        1, 1, 1) → (1, 1, 0, 0) → (0, 0, 0, 0): box lift (c) 17.3 → 6.4 → 1.4 (a squeeze between
+        the hands at the κ prior), the earlier box push (d, a side grasp of a box that tipped:
+        now e) 335 → 59 → 58; squat (a) 1.2 → 1.27 → 1.15; ground and hand forces unchanged or
+        better.
     mu_max : upper bound of μ.
     first_start : where the first window starts, every coefficient as a multiple of its
         prior (later windows start from the previous one). Measured (``pipelines/validate.py``,

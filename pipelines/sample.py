@@ -104,8 +104,8 @@ SEQUENCES = (
     SampleSequence("sub16_smallbox_004", "c", 2.5, 2),
     SampleSequence("sub16_largebox_005", "d", 5.0, 0),
 )
-"""The sample's sequences, in file order (scenario d needs ≥ 4.5 s; its seed changes nothing,
-so its two runs differ in length)."""
+"""The sample's sequences, in file order (scenario d needs ≥ 4.5 s; its two runs differ in
+length)."""
 
 
 def sample_boxes() -> dict:
