@@ -136,6 +136,9 @@ def cmd_solve(args) -> int:
         f"  contact      max normal force {q['max_normal_force_N']:.0f} N, "
         f"{100 * q['contact_frame_share']:.0f} % of frames with contact"
     )
+    offset_mm = 1000 * labels.meta["ground_offset_m"]
+    if abs(offset_mm) >= 1.0:
+        print(f"  ground       moved {offset_mm:+.1f} mm to where the planted points rest")
     verdict = "PASS" if q["passed"] else "FAIL"
     print(f"  quality      {verdict} ({q['pass_rule']})")
     print(f"wrote {out}")

@@ -240,7 +240,7 @@ def test_points_out_of_reach_are_frozen_and_change_nothing(standing_labels, monk
     np.testing.assert_allclose(free["tau"], a["tau"], atol=tol)
 
 
-def test_floating_feet_are_put_back_on_the_ground():
+def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     """Standing with the whole capture 8 mm too high (more than the 5 mm contact buffer): the
     ground plane moves up to the planted soles (meta ``ground_offset_m`` = 8 mm) and carries
     m g; without the calibration no spring can push from 8 mm and the root is left with most
@@ -255,6 +255,10 @@ def test_floating_feet_are_put_back_on_the_ground():
     weight = float(seq.body_mass_kg) * G
     labels = label_sequence(seq, CFG)
     assert labels.meta["ground_offset_m"] == pytest.approx(0.008, abs=1e-6)
+    path, out = tmp_path / "floating.npz", tmp_path / "labels.npz"
+    write_npz(path, motion)
+    assert main(["solve", str(path), "-o", str(out)]) == 0
+    assert "ground       moved +8.0 mm" in capsys.readouterr().out
     np.testing.assert_allclose(labels.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
     assert labels.quality["root_force_pct_bw_median"] < 0.1
     off = Config(contact_law=Law(ground_calibration_m=0.0), solver=CFG.solver)
