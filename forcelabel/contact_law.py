@@ -88,8 +88,9 @@ class ContactLawConfig:
     model : ``"interphys"`` (the paper's law) or ``"physpt"`` (the ablation's).
     d0_m : contact buffer: the spring's rest offset above the surface and the distance gate's
         centre, m. A point floating more than ``d0`` above a surface it rests on cannot carry
-        weight (the spring would pull): raise it for captures whose contacts float (1–2 cm is
-        common for fitted mocap). Measured on the simulations (exact kinematics,
+        weight (the spring would pull). A constant float over the ground is calibrated away
+        (``ground_calibration_m``); raise ``d0`` for captures whose contact heights wander by
+        more than it from frame to frame. Measured on the simulations (exact kinematics,
         ``pipelines/validate.py``): 10 mm → 5 mm, force on the truly lifted foot (b) 2.8 →
         1.95 % of body weight; joint-torque RMSE (a, b, c, d) 0.77, 1.13, 1.30, 1.04 → 0.75,
         0.93, 1.08, 0.94 N·m; box-push hand force (d) 14.4 → 12.2 % of the box's weight.
