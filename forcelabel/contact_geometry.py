@@ -74,8 +74,12 @@ class ContactInputs:
         )
 
 
-def _inputs(body, dyn, points: ContactPoints, surface, source_fn, group) -> ContactInputs:
-    p, p_dot, p_ddot = point_motion(body, dyn, points.joint, points.offset_m)
+def _inputs(
+    body, dyn, points: ContactPoints, surface, source_fn, group, motion=None
+) -> ContactInputs:
+    if motion is None:
+        motion = point_motion(body, dyn, points.joint, points.offset_m)
+    p, p_dot, p_ddot = motion
     _, jac = point_jacobians(body, dyn, points.joint, points.offset_m)
     return _against(points.names, p, p_dot, p_ddot, surface, source_fn, jac, group)
 
@@ -97,11 +101,12 @@ def _against(names, p, p_dot, p_ddot, surface, source_fn, jac, group) -> Contact
 
 
 def scene_contact_inputs(
-    body: Body, dyn: BodyDynamics, scene, source: str = "required_force"
+    body: Body, dyn: BodyDynamics, scene, source: str = "required_force", motion=None
 ) -> ContactInputs:
     """Inputs for the human–scene points against a static ``Scene`` (or any static surface),
     with the static-friction ``source`` of
-    :attr:`forcelabel.contact_law.ContactLawConfig.scene_friction_source`."""
+    :attr:`forcelabel.contact_law.ContactLawConfig.scene_friction_source`; ``motion``: the
+    points' ``point_motion`` (p, ṗ, p̈) when already computed."""
     if source == "required_force":
         body_source = body_friction_source(dyn.tau_id[:, ROOT_FORCE], body.total_mass_kg)
 
@@ -115,7 +120,7 @@ def scene_contact_inputs(
 
     else:
         raise ValueError(f"unknown scene friction source {source!r}")
-    return _inputs(body, dyn, body.scene_points, scene, source_fn, "scene")
+    return _inputs(body, dyn, body.scene_points, scene, source_fn, "scene", motion)
 
 
 def hand_contact_inputs(

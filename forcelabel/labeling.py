@@ -25,7 +25,7 @@ from forcelabel.contact_geometry import (
     planted_ground_offset_m,
     scene_contact_inputs,
 )
-from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force
+from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force, point_motion
 from forcelabel.kinematics import body_trajectory, object_trajectory
 from forcelabel.object_model import build_object, contact_wrench_W, object_dynamics
 from forcelabel.solve import ProblemData, SolveResult, solve_coefficients
@@ -107,17 +107,15 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     body = build_body(seq, body_model_file=body_model_file)
     dyn = body_dynamics(body, body_trajectory(seq, body.model, cfg.filter))
     g = float(np.linalg.norm(seq.gravity_mps2))
-    scene = Scene.from_sequence(seq)
-    source = cfg.contact_law.scene_friction_source
-    scene_in = scene_contact_inputs(body, dyn, scene, source)
+    points = body.scene_points
+    motion = point_motion(body, dyn, points.joint, points.offset_m)  # p, ṗ, p̈ (W)
     offset, limit = 0.0, cfg.contact_law.ground_calibration_m
     if seq.scene.ground_z_m is not None and limit > 0:
         # the ground plane moves to where the planted points rest (capture height error)
-        ground = seq.scene.ground_z_m
-        offset = planted_ground_offset_m(scene_in.points_W, scene_in.v_rel_mps, ground, limit)
-        if offset != 0.0:
-            scene = Scene.from_sequence(seq, offset)
-            scene_in = scene_contact_inputs(body, dyn, scene, source)
+        offset = planted_ground_offset_m(motion[0], motion[1], seq.scene.ground_z_m, limit)
+    scene = Scene.from_sequence(seq, offset)
+    source = cfg.contact_law.scene_friction_source
+    scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
     stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset)
     obj = seq.obj
     if obj is None:
