@@ -19,15 +19,19 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check forcelabel pipelines tests benchmarks
 
-# The solver against MuJoCo simulations with known forces (prints errors against the targets).
+# The solver against MuJoCo simulations with known forces, under capture-like perturbations
+# (one table of errors against the targets; exit 1 when one is missed). SCENARIOS empty: the
+# default scenarios; PERTURB: comma-separated names or all; VALIDATE_OUT: keep the runs there.
 validate: $(STAMP)
-	$(PY) -m pipelines.validate $(SCENARIOS)
+	$(PY) -m pipelines.validate $(SCENARIOS) --perturb $(PERTURB) --jobs $(JOBS) $(if $(VALIDATE_OUT),--out $(VALIDATE_OUT))
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 
 OUT ?= out
-SCENARIOS ?= abcd
+SCENARIOS ?=
+PERTURB ?= all
+VALIDATE_OUT ?=
 
 DATASET ?= sample
 DATA_ROOT ?=

@@ -120,7 +120,11 @@ def cmd_solve(args) -> int:
         f"{seq.source}: {q['frames']} frames in {q['wall_s']:.1f} s "
         f"({q['frames_per_s']:.0f} frames/s; solver build {labels.meta['solver']['build_s']:.1f} s)"
     )
-    print(f"  IPOPT        {', '.join(q['ipopt_status'])}")
+    solver = labels.meta["solver"]
+    status = ", ".join(sorted(set(q["ipopt_status"])))
+    print(f"  solver       {solver['method']}: {status}")
+    if solver.get("law_misfit_N_max") is not None:
+        print(f"  law misfit   {solver['law_misfit_N_max']:.1e} N (coefficients → forces)")
     print(
         f"  root force   median {q['root_force_pct_bw_median']:.2f} %, "
         f"p95 {q['root_force_pct_bw_p95']:.2f} % of body weight"

@@ -32,6 +32,10 @@ from forcelabel.contact_law import COEFFICIENTS, ContactLawConfig
 from forcelabel.kinematics import FilterConfig
 
 
+SOLVE_METHODS = ("force_first", "nlp")
+"""The force solve's methods (:attr:`SolverConfig.method`)."""
+
+
 def dataclass_from_dict(cls, values: dict, section: str):
     """``cls(**values)`` for a config dataclass, refusing keys it does not have."""
     known = {f.name for f in dataclasses.fields(cls)}
@@ -47,6 +51,26 @@ class SolverConfig:
 
     Attributes
     ----------
+    method : ``"force_first"`` (default): per frame, a convex QP over the forces the law can
+        make, then the coefficients from the forces (:mod:`forcelabel.solve.force_stage`);
+        ``"nlp"``: the windowed IPOPT NLP with the law substituted
+        (:mod:`forcelabel.solve.nlp`). Both use the weights, priors and bounds below; the
+        windows, smoothness, ``first_start`` and IPOPT options are the NLP's only.
+    coefficient_min : lower bounds of ``(κ, δ, ρ, μ)`` as multiples of their priors (κ, δ > 0
+        as the paper has them); also the canonical coefficients of a point that makes no
+        force (``force_first``).
+    coefficient_max : upper bounds of ``(κ, δ, ρ)`` as multiples of their priors (μ's is
+        ``mu_max``): 50 × the priors, e.g. κ ≤ 10⁶ N/m (5 kN at 5 mm).
+    max_grip_bw : the most each hand's contact points push on the object together (their
+        summed normal force), as a fraction of body weight (``force_first``): a person's grip
+        or two-handed squeeze. Without it, capture noise that the law can only follow with
+        kinetic friction (a hand "sliding" on the box at noise speeds above ``v0``) is
+        followed with kilonewtons of squeeze; with it, the rest stays in the object's
+        residual. 0.5 × body weight is a strong grip (about 370 N at 75 kg).
+    qp_solver, qp_options : the convex solver of ``force_first`` (a CasADi ``conic`` plugin;
+        DAQP, a dual active-set solver, is exact on these small dense QPs: OSQP measured
+        0.25 % of body weight of root residual left where DAQP leaves 0; qpOASES and HiGHS
+        failed on them) and its options.
     window_frames : frames per solve window (one built solver serves every window).
     window_overlap : frames shared by consecutive windows (the later window's values win
         past the overlap's middle). Measured on a simulated 10 s box lift (38 points, with
@@ -55,7 +79,15 @@ class SolverConfig:
         0.2 N·m.
     w_root_force : weight of the root residual force (normalised by body weight).
     w_root_torque : weight of the root residual torque (by body weight × 1 m).
-    w_object : weight of the object's Newton–Euler residual (by the object's weight).
+    w_object : weight of the object's residual force (by the object's weight).
+    w_object_torque : weight of the object's residual torque (by the object's weight × 1 m).
+        An object's torque comes from its captured rotation, twice differentiated: the
+        noisiest quantity of a capture. Held strictly, the hands follow that noise by
+        squeezing (they make a torque on the box only with unequal pushes from opposite
+        sides). Measured (``make validate``, ``force_first``): 1e3 (the force's weight) →
+        0.1, box lift (c) with 1.5 mm / 0.004 rad jitter: summed hand normal force 32× →
+        1.4× the squeeze limit; a 6 kg box between flat palms (g), 0.5 mm / 0.0015 rad
+        jitter: joint-torque RMSE 6.1 → 0.07 × the truth's RMS; clean runs unchanged.
     w_joint_torque : weight of the joint torques' size (by body weight × 1 m). It alone
         decides how a load is shared between two contacts (a squeeze between the hands costs
         nothing else). Measured (``pipelines/validate.py``, default durations; joint-torque
@@ -107,11 +139,18 @@ class SolverConfig:
         1e-8 one window in tens stops at the iteration limit, and succeeds from 1e-4.
     """
 
+    method: str = "force_first"
+    coefficient_min: tuple = (1e-6, 1e-6, 0.0, 0.0)
+    coefficient_max: tuple = (50.0, 50.0, 50.0)
+    max_grip_bw: float = 0.5
+    qp_solver: str = "daqp"
+    qp_options: dict = field(default_factory=dict)
     window_frames: int = 20
     window_overlap: int = 2
     w_root_force: float = 1e3
     w_root_torque: float = 1e3
     w_object: float = 1e3
+    w_object_torque: float = 0.1
     w_joint_torque: float = 1e-3
     w_smooth: float = 1e-3
     smooth_coefficients: tuple = ("kappa",)
@@ -140,6 +179,22 @@ class SolverConfig:
     retry_ipopt: dict = field(default_factory=lambda: {"mu_init": 1e-4})
 
     def __post_init__(self) -> None:
+        if self.method not in SOLVE_METHODS:
+            raise ValueError(
+                f"config [solver]: method must be one of {SOLVE_METHODS}, got {self.method!r}"
+            )
+        low, high = tuple(float(v) for v in self.coefficient_min), tuple(
+            float(v) for v in self.coefficient_max
+        )
+        if len(low) != 4 or len(high) != 3 or min(low) < 0 or low[0] <= 0 or low[1] <= 0:
+            raise ValueError(
+                "config [solver]: coefficient_min must be 4 numbers >= 0 (κ and δ > 0) and "
+                f"coefficient_max 3 numbers, got {list(low)}, {list(high)}"
+            )
+        if any(h <= lo for h, lo in zip(high, low)):
+            raise ValueError("config [solver]: coefficient_max must exceed coefficient_min")
+        object.__setattr__(self, "coefficient_min", low)
+        object.__setattr__(self, "coefficient_max", high)
         smoothed = tuple(self.smooth_coefficients)
         unknown = sorted(set(smoothed) - set(COEFFICIENTS))
         if unknown or len(set(smoothed)) != len(smoothed):

@@ -197,34 +197,58 @@ def _norm(v, eps: float):
     return ca.sqrt(ca.sumsqr(v) + eps**2)
 
 
-def _interphys(cfg: ContactLawConfig, gated: bool, coeff, p_rel, n, v_rel, s):
-    kappa, delta, rho, mu = coeff[0], coeff[1], coeff[2], coeff[3]
+def _interphys(cfg: ContactLawConfig, gated: bool, p_rel, n, v_rel, s):
+    """The InterPhys law's linear form at fixed geometry (see :func:`_linear_form`)."""
     d = ca.dot(p_rel, n)
     p_par = p_rel - d * n
     v_n = ca.dot(v_rel, n)
     v_par = v_rel - v_n * n
     s_par = s - ca.dot(s, n) * n
     gate = _sigmoid(-cfg.alpha_per_m * (d - cfg.d0_m)) * _sigmoid(cfg.beta_per_m * (d + cfg.d1_m))
-    k = -kappa * (d - cfg.d0_m) - delta * v_n
-    f_normal = k * n
     stick = _sigmoid(-cfg.gamma_s_per_m * (_norm(v_rel, cfg.eps) - cfg.v0_mps))
     direction = s_par / _norm(s_par, cfg.eps_source)
-    f_static = stick * rho * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * direction
     slide = (1.0 - stick) if gated else 1.0
-    f_kinetic = -slide * mu * _norm(k, cfg.eps) * v_par / _norm(v_par, cfg.eps)
-    return gate * (f_normal + f_static + f_kinetic), gate * k
+    basis = ca.horzcat(
+        (cfg.d0_m - d) * n,  # κ: the spring, f⊥ = k n with k = −κ (d − d0) − δ ṗ̃ᵀn
+        -v_n * n,  # δ: the damper
+        stick * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * direction,  # ρ: static friction
+        -slide * v_par / _norm(v_par, cfg.eps),  # μ ‖k‖: kinetic friction, −μ ‖f⊥‖ ṗ̃∥/‖ṗ̃∥‖
+    )
+    return gate, basis, ca.vertcat(cfg.d0_m - d, -v_n)
 
 
-def _physpt(cfg: ContactLawConfig, gated: bool, coeff, p_rel, n, v_rel, s):
+def _physpt(cfg: ContactLawConfig, gated: bool, p_rel, n, v_rel, s):
+    """The PhysPT law's linear form at fixed geometry (see :func:`_linear_form`)."""
     del n, s, gated  # fixed upward normal; no friction law
-    kappa, delta, rho, mu = coeff[0], coeff[1], coeff[2], coeff[3]
     e_z = ca.DM([0.0, 0.0, 1.0])
     z = p_rel[2]
     gate = _sigmoid(-cfg.alpha_per_m * (z - cfg.d0_m)) * _sigmoid(cfg.beta_per_m * (z + cfg.d1_m))
-    k = -kappa * (z - cfg.d0_m) - delta * v_rel[2]
     p_par = ca.vertcat(p_rel[0], p_rel[1], 0.0)
     v_par = ca.vertcat(v_rel[0], v_rel[1], 0.0)
-    return gate * (k * e_z - rho * p_par - mu * v_par), gate * k
+    basis = ca.horzcat((cfg.d0_m - z) * e_z, -v_rel[2] * e_z, -p_par, -v_par)
+    return gate, basis, ca.vertcat(cfg.d0_m - z, -v_rel[2])
+
+
+def _linear_form(cfg: ContactLawConfig, group: str, p_rel, n, v_rel, s):
+    """The law at fixed geometry, where it is linear: ``(gate, basis, spring_row)``.
+
+    The force on the human is ``λ = gate · basis · (κ, δ, ρ, m)`` with ``m = μ ‖k‖`` for
+    InterPhys (kinetic friction grows with the normal force,
+    :func:`kinetic_scales_with_normal`) or ``m = μ`` (PhysPT), and the normal scalar is ``k = spring_row · (κ, δ)``. The law itself
+    (:func:`contact_force_function`) and its reachable set (:func:`linear_form_function`, the
+    convex force stage of :mod:`forcelabel.solve`) are both this one definition.
+    """
+    law = _interphys if cfg.model == "interphys" else _physpt
+    return law(cfg, cfg.gates_kinetic(group), p_rel, n, v_rel, s)
+
+
+def _symbols():
+    return (
+        ca.SX.sym("p_rel_m", 3),
+        ca.SX.sym("normal", 3),
+        ca.SX.sym("v_rel_mps", 3),
+        ca.SX.sym("friction_source", 3),
+    )
 
 
 @lru_cache(maxsize=16)
@@ -238,19 +262,45 @@ def contact_force_function(
     point per column (:func:`evaluate` does that).
     """
     coeff = ca.SX.sym("coeff", 4)
-    p_rel = ca.SX.sym("p_rel_m", 3)
-    n = ca.SX.sym("normal", 3)
-    v_rel = ca.SX.sym("v_rel_mps", 3)
-    s = ca.SX.sym("friction_source", 3)
-    law = _interphys if cfg.model == "interphys" else _physpt
-    force, normal_force = law(cfg, cfg.gates_kinetic(group), coeff, p_rel, n, v_rel, s)
+    geometry = _symbols()
+    gate, basis, spring_row = _linear_form(cfg, group, *geometry)
+    k = ca.dot(spring_row, coeff[0:2])
+    kinetic = coeff[3] * _norm(k, cfg.eps) if kinetic_scales_with_normal(cfg) else coeff[3]
+    force = gate * ca.mtimes(basis, ca.vertcat(coeff[0:3], kinetic))
     return ca.Function(
         "contact_force",
-        [coeff, p_rel, n, v_rel, s],
-        [force, normal_force],
+        [coeff, *geometry],
+        [force, gate * k],
         list(INPUT_NAMES),
         list(OUTPUT_NAMES),
     )
+
+
+@lru_cache(maxsize=16)
+def linear_form_function(
+    cfg: ContactLawConfig = ContactLawConfig(), group: str = "scene"
+) -> ca.Function:
+    """The law's linear form at fixed geometry as a CasADi ``Function`` of one point's
+    geometry (:data:`INPUT_NAMES` without ``coeff``) → ``gated_basis`` (3, 4): the force on
+    the human per unit of ``(κ, δ, ρ, m)``, N per (N/m, N·s/m, N/m, N or 1), and
+    ``spring_row`` (2,): the normal scalar ``k`` per unit of ``(κ, δ)``, m and m/s, and
+    ``gate`` (1,). ``m`` is ``μ ‖k‖`` for InterPhys (:func:`kinetic_scales_with_normal`),
+    μ for PhysPT. Exact: ``contact_force_function`` is ``gated_basis · (κ, δ, ρ, m)``.
+    """
+    geometry = _symbols()
+    gate, basis, spring_row = _linear_form(cfg, group, *geometry)
+    return ca.Function(
+        "contact_linear_form",
+        list(geometry),
+        [gate * basis, spring_row, gate],
+        list(INPUT_NAMES[1:]),
+        ["gated_basis", "spring_row", "gate"],
+    )
+
+
+def kinetic_scales_with_normal(cfg: ContactLawConfig) -> bool:
+    """Whether the law's kinetic friction is ``μ ‖k‖`` (InterPhys) rather than ``μ`` (PhysPT)."""
+    return cfg.model == "interphys"
 
 
 def evaluate(

@@ -69,7 +69,7 @@ class FilterConfig:
     """
 
     window_frames: int = 11
-    poly_order: int = 4
+    poly_order: int = 2
 
     def __post_init__(self) -> None:
         if self.window_frames % 2 != 1 or self.window_frames < 3:

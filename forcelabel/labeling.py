@@ -166,7 +166,19 @@ def _problem(st: Stages, T: int) -> ProblemData:
         num_hand=0 if st.hand_in is None else len(st.hand_in.names),
         has_object=st.hand_in is not None,
         num_obj_scene=0 if st.obj_scene_in is None else len(st.obj_scene_in.names),
+        hand_side=None if st.hand_in is None else hand_sides(st.body.hand_points.joint),
     )
+
+
+LEFT_ARM_JOINTS = (13, 16, 18, 20, 22)
+RIGHT_ARM_JOINTS = (14, 17, 19, 21, 23)
+"""SMPL joints of each arm, collar to hand (:data:`forcelabel.skeleton.JOINT_NAMES`)."""
+
+
+def hand_sides(joint: np.ndarray) -> np.ndarray:
+    """(C,) 0 for points on the left arm, 1 on the right, −1 elsewhere."""
+    joint = np.asarray(joint)
+    return np.where(np.isin(joint, LEFT_ARM_JOINTS), 0, np.where(np.isin(joint, RIGHT_ARM_JOINTS), 1, -1))
 
 
 def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
@@ -212,6 +224,10 @@ def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) 
         residual_obj = np.zeros((T, 6))
         points_o, names_o = np.zeros((T, Co, 3)), st.body.hand_points.names
     tau = st.dyn.tau_id - generalized  # joints: the torques; root: what no contact explains
+    misfit = None
+    if result.forces_N is not None:  # the forces the solve settled, against the law's at A, B
+        law = [lambda_s] + ([lambda_o, lambda_obj_s] if st.hand_in is not None else [])
+        misfit = float(np.abs(np.concatenate(law, axis=1) - result.forces_N).max(initial=0.0))
     dyn = st.dyn
     arrays.update(
         tau=tau,
@@ -250,7 +266,10 @@ def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) 
         "object": None if st.obj_body is None else st.obj_body.describe(),
         "ground_offset_m": st.ground_offset_m,
         "solver": {
+            "method": result.method,
             "status": result.status,
+            "law_misfit_N_max": misfit,
+            "failed_frames": result.failed_frames,
             "iterations": result.iterations,
             "retried_windows": result.retried,
             "converged": result.converged,

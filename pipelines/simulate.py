@@ -3,7 +3,7 @@
 A humanoid with exactly the body of a ``seq.npz`` (the MJCF of :func:`forcelabel.mjcf.export_mjcf`:
 same skeleton, same segment masses, COMs and inertias) stands on flat feet on a floor and is
 driven by joint torques only; the pelvis free joint is **unactuated**, so only contacts (and the
-welded box) hold and move the body. Four scenarios:
+welded box) hold and move the body. The scenarios:
 
 - ``a``  squat and sway in double support;
 - ``b``  weight shift onto the right foot, the left foot lifted for about a second and put back;
@@ -13,7 +13,23 @@ welded box) hold and move the body. Four scenarios:
 - ``e``  the same box held by its sides (palms welded to the ±x faces) pushed forward and
   pulled back: the push is tangential to the palms, a force the contact law cannot make
   (static hand friction points along the box's ``−(a − g)``, kinetic needs sliding), kept to
-  measure that limit.
+  measure that limit;
+- ``f``  arm swing in double support: both arms swung fore-aft in phase (shoulders ±60°, elbows
+  bending up to 40° at the front) at 1 Hz, feet flat, the COM held over the feet (the pelvis
+  counter-moves, loading hips and ankles; the IK tracks a time-varying arm posture,
+  :attr:`Targets.posture` / ``posture_joints``);
+- ``g``  like ``c`` with a 6 kg cube whose COM is 6 cm forward of its frame's origin (a point
+  weight inside, :class:`BoxSpec`; ``obj_com`` ≠ 0 and the matching ``obj_inertia`` about the
+  COM), held between flat palms on its ±x faces (welded); the ``seq.npz`` carries explicit hand
+  candidates, 4 per palm: a 8 × 6 cm rectangle in the palm plane (:func:`palm_rectangle`);
+- ``h``  like ``d`` with a tall 20 kg box (0.4 × 0.4 × 1.0 m, floor friction 0.15), pushed
+  twice by its back face 0.88 m up (no tipping: μ · 0.88 m = 0.13 m < 0.2 m half depth);
+- ``i``  seated on a static box seat (the ``seq.npz`` has it as ``scene_verts`` /
+  ``scene_faces``) with two slow ±20° forward/backward trunk leans, feet flat: the buttocks and
+  thighs carry most of the weight (≈ 85 %), the feet the rest, the lean moves load between
+  them; the truth has the seat's force separately (``seat_force``); ``j``: the same run, the
+  seat written as an occupancy grid (``scene_occupancy`` / ``scene_origin`` /
+  ``scene_voxel_size``, 2 cm voxels).
 
 Each run writes ``seq.npz`` (the input contract, ``shared/spec/seq_npz.md``, with the exact
 ``segment_*`` arrays and, for boxes, the object track) and ``truth.npz`` (the forces that moved
@@ -32,7 +48,11 @@ bottom corners are the four default sole candidate points (heels, balls;
 bottom face contains the toe-tip point, all massless; explicit
 contact pairs floor–foot boxes (friction 1.0) and floor–object (friction 0.2) and no other
 contact; three motors per ball joint (gear = unit axis, unlimited), none on the free joint;
-for box scenarios a free box body and two ``weld`` equality constraints (wrist ↔ box, anchored
+for the seat (``i``, ``j``) a world box geom and a 2 cm massless sphere on the pelvis at each
+buttock candidate and on each thigh at the thigh-back candidate, its bottom on the seat top
+right below the candidate in the seated pose (:func:`seat_spec`), with pairs seat–sphere
+(friction 1.0); for box scenarios a free box body and two ``weld`` equality constraints
+(wrist ↔ box, anchored
 at the palm-centre candidate point). Time step 1/600 s, Euler integrator (there is no damping
 to treat implicitly), dense constraint Jacobians, pyramidal friction cones, stiff soft
 contacts (``solref = (0.01, 1)``, ``solimp = (0.95, 0.99, 1 mm)``: about 0.2 mm of penetration
@@ -46,7 +66,14 @@ rows of ``M q̈ + h = Sᵀτ + Φ λ + Q`` (pelvis, box) hold, the supporting fe
 not accelerate (rigid-contact model, ``J q̈ = −J̇ q̇``, with damping and, for welds, drift
 feedback), and ``λ`` is pulled towards centred pressure under each foot, no horizontal internal
 force, no squeeze of the box and a COM-dependent split of the weight between the feet (weak
-mid-stance, strong when one foot is to be unloaded). In ``d`` and ``e`` the floor's force on
+mid-stance, strong when one foot is to be unloaded). Seated (``i``, ``j``) the pelvis is
+support too: its buttock midpoint does not move and it does not turn except in pitch about the
+line through the two buttock points (two point contacts carry no moment about it; a 5-row
+wrench multiplier), each thigh gets a force multiplier at its thigh candidate (no constraint of
+its own: the pelvis and the feet already fix its height), and the statically indeterminate
+seat/feet split is pulled to the feet carrying 0.6 × the lever-rule share of the COM between
+the buttocks and the feet (:class:`Gains` ``seat_feet_lever``); the pitch balance then sets the
+buttocks' and thighs' shares. In ``d``, ``e`` and ``h`` the floor's force on
 the box is not a constraint but a modelled force ``Q``: the box's weight and Coulomb friction
 ``μ m g`` against the planned slide, at the centre of pressure that balances the push's moment
 (``μ h`` ahead of the bottom centre, ``h`` the hands' height; a bilateral box–floor constraint
@@ -54,8 +81,10 @@ made the box lift off and rock). ``τ = (M q̈ + h − Φ λ − Q)`` on the bal
 the motors; MuJoCo then finds every contact and weld force itself. A foot the plan puts down
 again counts as support once at least three corners of its sole strips touch. The references
 come from a damped Gauss–Newton IK (flat feet on the floor or lifted, COM of human + box over
-the support, pelvis height and orientation, palm poses on the box, a posture prior) solved at
-60 Hz and splined in the tangent space; the box in ``d``/``e`` and a foot put back down are
+the support, pelvis height and orientation, palm poses on the box, body points on targets
+(the seated buttocks), a posture prior, time-varying and strong on chosen joints in ``f``
+(arms) and ``i``/``j`` (spine)) solved at
+60 Hz and splined in the tangent space; the box in ``d``/``e``/``h`` and a foot put back down are
 planned 0.3 mm into the floor so that they press. Each step runs ``mj_step1``, the controller,
 ``mj_fwdActuation/Acceleration/Constraint``, ``mj_rnePostConstraint`` (for ``cacc``), the
 recording, then ``mj_Euler`` — what ``mj_step`` does, with the recording in between.
@@ -74,7 +103,8 @@ frame, N; moments about the world origin, N·m. They are read from MuJoCo's cons
 joint's linear dofs, is the total force on that free body (its Jacobian there is the identity
 for every point of the body), and on the angular dofs the moment about the joint origin.
 
-Self-check (:func:`newton_check`): ``m (a_com − g) = ground_force + object_force`` for the
+Self-check (:func:`newton_check`): ``m (a_com − g) = ground_force + object_force (+
+seat_force)`` for the
 human and ``m_box (a_box − g) = box_hand_force + box_floor_force`` for the box, with ``a_com``
 and ``a_box`` from MuJoCo's own ``cacc`` (``mj_rnePostConstraint``) at the physics rate,
 averaged with the same weights; and (:func:`kinematic_check`) the same law with the COM
@@ -111,10 +141,16 @@ SETTLE_S = 1.0
 IK_RATE_HZ = 60.0
 """Rate at which the reference IK is solved before splining, 1/s."""
 
-SCENARIOS = ("a", "b", "c", "d", "e")
-DEFAULT_DURATION_S = {"a": 5.0, "b": 5.5, "c": 5.0, "d": 6.0, "e": 6.0}
+SCENARIOS = ("a", "b", "c", "d", "e", "f", "g", "h", "i", "j")
+DEFAULT_DURATION_S = {
+    "a": 5.0, "b": 5.5, "c": 5.0, "d": 6.0, "e": 6.0, "f": 5.0, "g": 5.0, "h": 6.0,
+    "i": 6.0, "j": 6.0,
+}  # fmt: skip
 """Default recorded length of each scenario, s."""
-MIN_DURATION_S = {"a": 2.0, "b": 5.0, "c": 2.0, "d": 4.5, "e": 4.5}
+MIN_DURATION_S = {
+    "a": 2.0, "b": 5.0, "c": 2.0, "d": 4.5, "e": 4.5, "f": 2.0, "g": 2.0, "h": 4.5,
+    "i": 2.0, "j": 2.0,
+}  # fmt: skip
 """Shortest length each scenario's (time-scaled) plan stays slow enough to balance, s."""
 SCENARIO_NAMES = {
     "a": "squat_sway",
@@ -122,6 +158,11 @@ SCENARIO_NAMES = {
     "c": "box_lift",
     "d": "box_push",
     "e": "box_drag",
+    "f": "arm_swing",
+    "g": "box_lift_palms",
+    "h": "tall_box_push",
+    "i": "seated_lean",
+    "j": "seated_lean_voxels",
 }
 
 FOOT_FRICTION = 1.0
@@ -160,23 +201,45 @@ class BoxSpec:
 
     Attributes
     ----------
-    half_size_m : (3,) m, half extents along the box axes (box frame = world axes at rest).
-    mass_kg : kg.
+    half_size_m : (3,) m, half extents along the box axes (box frame = world axes at rest,
+        origin at the geometric centre).
+    mass_kg : kg, total.
     floor_friction : Coulomb friction of the box on the floor.
+    weight_kg : kg of ``mass_kg`` concentrated in a point weight inside the box (0: the box
+        is a uniform solid); the rest is spread uniformly.
+    weight_pos_m : (3,) m, box frame, where that point weight sits.
     """
 
     half_size_m: tuple[float, float, float]
     mass_kg: float
     floor_friction: float = 0.2
+    weight_kg: float = 0.0
+    weight_pos_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def com_m(self) -> np.ndarray:
+        """(3,) m, box frame: the centre of mass (0 for a uniform box)."""
+        return self.weight_kg / self.mass_kg * np.asarray(self.weight_pos_m, dtype=float)
 
     @property
     def inertia_kgm2(self) -> np.ndarray:
         """(3, 3) kg·m², about the COM, box axes."""
         a, b, c = (2.0 * np.asarray(self.half_size_m)) ** 2
-        return self.mass_kg / 12.0 * np.diag([b + c, a + c, a + b])
+        if self.weight_kg == 0.0:
+            return self.mass_kg / 12.0 * np.diag([b + c, a + c, a + b])
+        m_s = self.mass_kg - self.weight_kg
+        com = self.com_m
+
+        def point(m, r):  # inertia of a point mass m at r from the COM
+            return m * (r @ r * np.eye(3) - np.outer(r, r))
+
+        uniform = m_s / 12.0 * np.diag([b + c, a + c, a + b])
+        w = np.asarray(self.weight_pos_m, dtype=float)
+        return uniform + point(m_s, -com) + point(self.weight_kg, w - com)
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
-        """Closed triangle mesh ``(verts (8, 3) m, faces (12, 3) int)``, box frame, COM at 0.
+        """Closed triangle mesh ``(verts (8, 3) m, faces (12, 3) int)``, box frame, centred
+        at 0 (the COM unless the box is weighted).
 
         Faces are wound counter-clockwise seen from outside (outward normals).
         """
@@ -203,6 +266,71 @@ BOX_D = BoxSpec((0.2, 0.25, 0.45), 8.0, floor_friction=0.2)
 """Scenarios ``d``, ``e``: a 0.4 × 0.5 × 0.9 m box of 8 kg that slides on the floor (deep
 enough that a push at the hands' height does not tip it: the floor's centre of pressure moves
 μ · 0.76 m = 0.15 m forward of 0.25 m)."""
+BOX_G = BoxSpec((0.15, 0.15, 0.15), 6.0, weight_kg=3.0, weight_pos_m=(0.0, -0.12, 0.0))
+"""Scenario ``g``: a 0.3 m cube of 6 kg, half of it a point weight 12 cm forward of the centre,
+so that its COM is 6 cm forward (−y) of the box frame's origin."""
+BOX_H = BoxSpec((0.2, 0.2, 0.5), 20.0, floor_friction=0.15)
+"""Scenario ``h``: a 0.4 × 0.4 × 1.0 m box of 20 kg pushed over the floor by its back face high
+up (at 0.88 m the floor's centre of pressure moves μ · 0.88 m = 0.13 m forward, inside the
+0.2 m half depth: it does not tip)."""
+SEAT_VOXEL_M = 0.02
+"""Scenario ``j``: voxel edge of the seat's occupancy grid, m."""
+SEAT_LEAN_RAD = np.radians(20.0)
+"""Scenarios ``i``, ``j``: amplitude of the forward/backward trunk lean, rad."""
+SEAT_FRICTION = 1.0
+"""Coulomb friction of the seat contacts (buttocks, thighs)."""
+SEAT_SPHERE_RADIUS_M = 0.02
+"""Radius of the seat collision spheres on the pelvis and thighs, m."""
+SEAT_PELVIS_TILT_RAD = np.radians(15.0)
+"""Scenarios ``i``, ``j``: backward tilt of the seated pelvis, rad."""
+SEAT_HIP_RAD = np.radians(99.5)
+"""Scenarios ``i``, ``j``: thigh flexion from the vertical in the seated posture (the thighs
+rise slightly towards the knees so that the buttock and thigh candidates share a height
+within ±1.2 mm; the skeleton is not exactly symmetric), rad."""
+SEAT_PARTS = ("left_buttock", "right_buttock", "left_thigh_back", "right_thigh_back")
+"""The default scene candidate points that rest on the seat (a collision sphere each)."""
+SEAT_SEGMENT = {"left_buttock": 0, "right_buttock": 0, "left_thigh_back": 1,
+                "right_thigh_back": 2}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SeatSpec:
+    """A static box seat standing on the floor (world frame) and its collision spheres.
+
+    Attributes
+    ----------
+    center_m : (3,) m, centre of the seat box (world axes).
+    half_size_m : (3,) m, half extents (its top is the seat surface).
+    spheres : per part of :data:`SEAT_PARTS`, the sphere centre (3,) m in its segment's frame
+        (the candidate point lifted by the radius along the segment's seated "up").
+    """
+
+    center_m: np.ndarray
+    half_size_m: np.ndarray
+    spheres: dict
+
+    @property
+    def top_z_m(self) -> float:
+        return float(self.center_m[2] + self.half_size_m[2])
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Closed triangle mesh ``(verts (8, 3), faces (12, 3))`` of the seat, world frame."""
+        verts, faces = BoxSpec(tuple(self.half_size_m), 1.0).mesh()
+        return verts + self.center_m, faces
+
+    def voxels(self, size_m: float = SEAT_VOXEL_M) -> tuple[np.ndarray, np.ndarray]:
+        """``(occupancy (Nx, Ny, Nz) bool, origin (3,) m)`` of the seat at edge ``size_m``:
+        the box rounded to whole voxels, centred horizontally, the grid's top face on the
+        seat's top (the surface the body rests on)."""
+        n = np.maximum(np.round(2.0 * self.half_size_m / size_m).astype(int), 1)
+        origin = self.center_m - 0.5 * n * size_m
+        origin[2] = self.top_z_m - n[2] * size_m
+        return np.ones(tuple(n), dtype=bool), origin
+
+
+PALM_RECT_HALF_M = (0.04, 0.03)
+"""Scenario ``g``: half extents of the palm contact rectangle, along the fingers (rest x) and
+across the palm (rest z), m."""
 
 
 @dataclass(frozen=True)
@@ -336,6 +464,8 @@ class SimModel:
     box_body : MuJoCo body id of the box, or -1.
     feet : the foot boxes (:func:`foot_boxes`).
     soles : per side the sole reference frame on the ankle segment (:func:`sole_frames`).
+    seat : the static seat (scenarios i, j), or None; seat_geom its geom id (-1: none);
+        seat_part_geoms : per :data:`SEAT_PARTS` name, the geom id of its sphere.
     """
 
     xml: str
@@ -354,6 +484,9 @@ class SimModel:
     box_body: int
     feet: dict[str, FootBox]
     soles: dict[str, tuple[np.ndarray, np.ndarray]]
+    seat: SeatSpec | None = None
+    seat_geom: int = -1
+    seat_part_geoms: dict = field(default_factory=dict)
 
     @property
     def joint_dofs(self) -> np.ndarray:
@@ -373,8 +506,20 @@ def palm_offset(body: Body, side: str) -> np.ndarray:
     return np.asarray(pts.offset_m[i], dtype=float)
 
 
-def build_sim_model(body: Body, box: BoxSpec | None = None) -> SimModel:
-    """Compile the simulation model of ``body`` (and optionally a welded box); see module doc."""
+def palm_rectangle(body: Body, side: str, half_m=PALM_RECT_HALF_M) -> np.ndarray:
+    """(4, 3) m, wrist frame: corners of a rectangle in the palm plane around the palm-centre
+    point (the plane through it normal to the wrist's rest y axis, the palm's normal in the
+    T-pose), ``±half_m[0]`` along rest x (the fingers) and ``±half_m[1]`` along rest z."""
+    p = palm_offset(body, side)
+    a, b = half_m
+    return np.array([p + np.array([sx * a, 0.0, sz * b]) for sx in (-1, 1) for sz in (-1, 1)])
+
+
+def build_sim_model(
+    body: Body, box: BoxSpec | None = None, seat: SeatSpec | None = None
+) -> SimModel:
+    """Compile the simulation model of ``body`` (and optionally a welded box, or a static
+    seat with collision spheres at the buttock and thigh candidates); see module doc."""
     root = ET.fromstring(export_mjcf(body, timestep_s=PHYSICS_DT_S))
     option = root.find("option")
     option.set("integrator", "Euler")
@@ -421,6 +566,29 @@ def build_sim_model(body: Body, box: BoxSpec | None = None) -> SimModel:
                 **pair_common,
             },
         )
+    if seat is not None:
+        ET.SubElement(
+            world,
+            "geom",
+            {"name": "seat", "type": "box", "size": _vec(seat.half_size_m),
+             "pos": _vec(seat.center_m), "contype": "0", "conaffinity": "0",
+             "rgba": "0.5 0.5 0.5 1"},
+        )  # fmt: skip
+        for part in SEAT_PARTS:
+            ET.SubElement(
+                bodies[JOINT_NAMES[SEAT_SEGMENT[part]]],
+                "geom",
+                {"name": f"seat_{part}", "type": "sphere", "size": f"{SEAT_SPHERE_RADIUS_M}",
+                 "pos": _vec(seat.spheres[part]), "contype": "0", "conaffinity": "0",
+                 "mass": "0", "rgba": "0.8 0.4 0.2 1"},
+            )  # fmt: skip
+            ET.SubElement(
+                contact,
+                "pair",
+                {"geom1": "seat", "geom2": f"seat_{part}",
+                 "friction": f"{SEAT_FRICTION} {SEAT_FRICTION} 0.005 0.0001 0.0001",
+                 **pair_common},
+            )  # fmt: skip
     if box is not None:
         bbody = ET.SubElement(world, "body", {"name": "box", "pos": "0 0 2"})
         ET.SubElement(bbody, "freejoint", {"name": "box"})
@@ -428,7 +596,7 @@ def build_sim_model(body: Body, box: BoxSpec | None = None) -> SimModel:
             bbody,
             "inertial",
             {
-                "pos": "0 0 0",
+                "pos": "0 0 0" if box.weight_kg == 0.0 else _vec(box.com_m),
                 "mass": f"{box.mass_kg:.17g}",
                 "diaginertia": _vec(np.diag(box.inertia_kgm2)),
             },
@@ -499,10 +667,15 @@ def build_sim_model(body: Body, box: BoxSpec | None = None) -> SimModel:
         weld_ids = {side: model.equality(f"weld_{side}").id for side in SIDES}
     # motors: ctrl[3 (j-1) + axis] is the torque on dof dofadr[j] + axis
     assert model.nu == 69
-    return SimModel(
+    sm = SimModel(
         xml, model, body, box, qposadr, dofadr, slice(0, 75), box_dofs, box_qpos, foot_geoms,
         box_geom, weld_ids, body_ids, box_body, feet, sole_frames(body),
     )  # fmt: skip
+    if seat is not None:
+        sm.seat = seat
+        sm.seat_geom = model.geom("seat").id
+        sm.seat_part_geoms = {p: model.geom(f"seat_{p}").id for p in SEAT_PARTS}
+    return sm
 
 
 # --------------------------------------------------------------------------------------------
@@ -577,11 +750,17 @@ class Targets:
     """IK targets at one instant (world frame, m).
 
     feet : per side ``(p (3,), R (3, 3))`` of the sole reference frame (:func:`sole_frames`).
-    com_xy : (2,) human COM (horizontal).
-    pelvis_z : pelvis joint height.
+    com_xy : (2,) human COM (horizontal), or None (no COM task).
+    pelvis_z : pelvis joint height, or None (no pelvis height task).
     pelvis_R : (3, 3) pelvis orientation.
     hands : per side ``(p, R)`` of the palm-centre point and the wrist axes (may be empty).
-    box : ``(p, R)`` of the box COM frame, or None.
+    box : ``(p, R)`` of the box frame (its geometric centre), or None.
+    posture : (nq,) a time-varying posture prior replacing the scenario's, or None.
+    posture_joints : SMPL joints whose posture-prior rotation is a strong task (weight
+        ``IK_WEIGHTS["joint"]``) rather than the weak prior (e.g. swinging arms).
+    points : body points with world targets, ``(segment, offset (3,) m in its frame,
+        target (3,) m, axes)``, only the world axes in ``axes`` (e.g. ``(2,)``: height) count
+        (weight ``IK_WEIGHTS["point"]``; e.g. the buttocks and thighs on a seat).
     """
 
     feet: dict
@@ -590,6 +769,9 @@ class Targets:
     pelvis_R: np.ndarray
     hands: dict = field(default_factory=dict)
     box: tuple | None = None
+    posture: np.ndarray | None = None
+    posture_joints: tuple = ()
+    points: tuple = ()
 
 
 IK_WEIGHTS = {
@@ -601,6 +783,8 @@ IK_WEIGHTS = {
     "hand_pos": 1e4,
     "hand_rot": 1e2,
     "posture": 1e-2,
+    "joint": 1e2,
+    "point": 1e4,
 }
 """Weights of the IK tasks (squared errors in m and rad)."""
 
@@ -645,10 +829,12 @@ def solve_ik(
             pt, Rt = tg.feet[side]
             add(J[:3], pt - p, W["foot_pos"])
             add(J[3:], _rotvec(Rt @ R.T), W["foot_rot"])
-        mujoco.mj_jacSubtreeCom(m, data, jcom, pelvis)
-        add(jcom[:2], tg.com_xy - data.subtree_com[pelvis][:2], W["com"])
+        if tg.com_xy is not None:
+            mujoco.mj_jacSubtreeCom(m, data, jcom, pelvis)
+            add(jcom[:2], tg.com_xy - data.subtree_com[pelvis][:2], W["com"])
         J = jac.at(data, pelvis, data.xpos[pelvis])
-        add(J[2:3], np.array([tg.pelvis_z - data.xpos[pelvis][2]]), W["pelvis_z"])
+        if tg.pelvis_z is not None:
+            add(J[2:3], np.array([tg.pelvis_z - data.xpos[pelvis][2]]), W["pelvis_z"])
         add(J[3:], _rotvec(tg.pelvis_R @ data.xmat[pelvis].reshape(3, 3).T), W["pelvis_rot"])
         for side, (pt, Rt) in tg.hands.items():
             b = sm.body_ids[WRIST[side]]
@@ -656,13 +842,23 @@ def solve_ik(
             J = jac.at(data, b, p)
             add(J[:3], pt - p, W["hand_pos"])
             add(J[3:], _rotvec(Rt @ data.xmat[b].reshape(3, 3).T), W["hand_rot"])
+        for seg, offset, target, axes in tg.points:
+            b = sm.body_ids[seg]
+            p = _world_point(data, b, offset)
+            ax = list(axes)
+            add(jac.at(data, b, p)[ax], (target - p)[ax], W["point"])
         dq_post = np.zeros(m.nv)
-        mujoco.mj_differentiatePos(m, dq_post, 1.0, q, q_post)
+        post = q_post if tg.posture is None else tg.posture
+        mujoco.mj_differentiatePos(m, dq_post, 1.0, q, post)
         J_all, e_all, w_all = np.vstack(rows), np.concatenate(errs), np.concatenate(weights)
         H = J_all.T @ (w_all[:, None] * J_all) + 1e-9 * np.eye(nvh)
         g = J_all.T @ (w_all * e_all)
         H[6:, 6:] += W["posture"] * np.eye(nvh - 6)
         g[6:] += W["posture"] * dq_post[hd][6:]
+        for j in tg.posture_joints:  # strong joint-angle tasks (human dofs come first)
+            dofs = np.arange(sm.dofadr[j], sm.dofadr[j] + 3)
+            H[dofs, dofs] += W["joint"]
+            g[dofs] += W["joint"] * dq_post[dofs]
         step = np.zeros(m.nv)
         step[hd] = np.linalg.solve(H, g)
         mujoco.mj_integratePos(m, q, step, 1.0)
@@ -706,6 +902,10 @@ class Scenario:
     weld : whether the box is welded to the hands.
     box_on_floor : whether the box rests / slides on the floor (scenarios d, e).
     slide : ``t → (2,)`` planned sliding direction of the box times a 0–1 ramp (zeros: none).
+    hand_candidates : whether ``seq.npz`` carries explicit hand contact candidates (the palm
+        rectangles of :func:`palm_rectangle`, 4 per palm).
+    seat : whether the body sits on the model's seat (the controller treats the buttocks and
+        thighs as support).
     """
 
     name: str
@@ -718,6 +918,8 @@ class Scenario:
     box_on_floor: bool
     description: str
     slide: object = lambda t: np.zeros(2)
+    hand_candidates: bool = False
+    seat: bool = False
 
 
 def build_reference(sm: SimModel, sc: Scenario) -> Reference:
@@ -771,6 +973,12 @@ LANDING_PRELOAD_M = 0.0003
 """A lowered foot is put down this far into the floor (about the penetration under load), m."""
 ARM_DOWN_RAD = 1.2
 """Shoulder rotation bringing the arms from the T-pose down along the body, rad."""
+ARM_SWING_RAD = np.radians(60.0)
+"""Scenario ``f``: shoulder fore-aft swing amplitude, rad."""
+ARM_SWING_ELBOW_RAD = np.radians(40.0)
+"""Scenario ``f``: largest elbow flexion (at the front of the swing), rad."""
+ARM_SWING_HZ = 1.0
+"""Scenario ``f``: swing frequency, Hz (not scaled with the duration)."""
 
 
 @dataclass(frozen=True)
@@ -820,6 +1028,108 @@ def stance(sm: SimModel) -> Stance:
     return Stance(feet, center, lift - STANCE_KNEE_DROP_M, Y_UP_TO_Z_UP.copy(), 0.0)
 
 
+def _scene_point(sm: SimModel, name: str) -> tuple[int, np.ndarray]:
+    pts = sm.body.scene_points
+    i = pts.names.index(name)
+    return int(pts.joint[i]), np.asarray(pts.offset_m[i], dtype=float)
+
+
+def seated_posture(sm: SimModel, lean_rad: float = 0.0) -> np.ndarray:
+    """(nq,) the seated pose: pelvis tilted back by :data:`SEAT_PELVIS_TILT_RAD`, thighs at
+    :data:`SEAT_HIP_RAD` from the vertical, shanks vertical, feet flat with their soles at
+    z = 0, arms down, the trunk upright plus ``lean_rad`` forward (spread over the three
+    spine joints); the pelvis joint above the world origin."""
+    m = sm.model
+    q = rest_posture(sm)
+    tilt, hip = SEAT_PELVIS_TILT_RAD, SEAT_HIP_RAD
+
+    def put(j, rotvec):
+        a = sm.qposadr[j]
+        q[a : a + 4] = _quat_wxyz(Rotation.from_rotvec(rotvec).as_matrix())
+
+    q[3:7] = _quat_wxyz(Y_UP_TO_Z_UP @ Rotation.from_rotvec([-tilt, 0.0, 0.0]).as_matrix())
+    for j in (1, 2):
+        put(j, [-(hip - tilt), 0.0, 0.0])
+    for j in (4, 5):
+        put(j, [hip, 0.0, 0.0])
+    for j in (3, 6, 9):
+        put(j, [(tilt + lean_rad) / 3.0, 0.0, 0.0])
+    data = mujoco.MjData(m)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(m, data)
+    q[2] = -min(sole_pose(sm, data, side)[0][2] for side in SIDES)
+    return q
+
+
+@dataclass(frozen=True)
+class SeatedPose:
+    """The seated reference pose (:func:`seated_pose`) and its IK targets.
+
+    q : (nq,) configuration; feet : per side the flat sole target ``(p, R)`` (z = 0);
+    buttocks : per side ``(segment, offset, world point (3,))`` of the buttock candidate;
+    pelvis_R : (3, 3) pelvis orientation.
+    """
+
+    q: np.ndarray
+    feet: dict
+    buttocks: tuple
+    pelvis_R: np.ndarray
+
+
+def seated_pose(sm: SimModel) -> SeatedPose:
+    """:func:`seated_posture` with both soles put flat on the floor by the IK (the skeleton is
+    not exactly symmetric), the pelvis and its buttock candidates held where they are."""
+    m = sm.model
+    data = mujoco.MjData(m)
+    q0 = seated_posture(sm)
+    data.qpos[:] = q0
+    mujoco.mj_kinematics(m, data)
+    feet = {}
+    for side in SIDES:
+        p, R = sole_pose(sm, data, side)
+        feet[side] = (np.array([p[0], p[1], 0.0]), _yaw_only(R))
+    buttocks = []
+    for part in SEAT_PARTS[:2]:
+        j, o = _scene_point(sm, part)
+        buttocks.append((j, o, _world_point(data, sm.body_ids[j], o)))
+    pelvis_R = data.xmat[sm.body_ids[0]].reshape(3, 3).copy()
+    tg = Targets(
+        feet, None, None, pelvis_R, posture=q0, posture_joints=(3, 6, 9),
+        points=tuple((j, o, p, (0, 1, 2)) for j, o, p in buttocks),
+    )  # fmt: skip
+    q, _ = solve_ik(sm, data, q0, tg, q0, iters=300)
+    return SeatedPose(q, feet, tuple(buttocks), pelvis_R)
+
+
+def seat_spec(sm: SimModel) -> SeatSpec:
+    """The seat under the seated pose of ``sm`` (:func:`seated_pose`): its top at the buttock
+    candidates' height, ±0.25 m wide, from 15 cm behind the buttocks to 10 cm short of the
+    thigh candidates' front, standing on the floor; and the sphere centres, each sphere's
+    bottom on the seat's top right below its candidate point (the thigh candidates sit within
+    a few mm of the buttocks' height, :data:`SEAT_HIP_RAD`)."""
+    m = sm.model
+    data = mujoco.MjData(m)
+    data.qpos[:] = seated_pose(sm).q
+    mujoco.mj_kinematics(m, data)
+    world = {}
+    for part in SEAT_PARTS:
+        j, o = _scene_point(sm, part)
+        assert j == SEAT_SEGMENT[part]
+        world[part] = _world_point(data, sm.body_ids[j], o)
+    top = 0.5 * (world["left_buttock"][2] + world["right_buttock"][2])
+    spheres = {}
+    for part in SEAT_PARTS:
+        j, o = _scene_point(sm, part)
+        R = data.xmat[sm.body_ids[j]].reshape(3, 3)
+        lift = top - world[part][2] + SEAT_SPHERE_RADIUS_M
+        spheres[part] = o + R.T @ np.array([0.0, 0.0, lift])
+    back = max(world["left_buttock"][1], world["right_buttock"][1]) + 0.15
+    front = min(world["left_thigh_back"][1], world["right_thigh_back"][1]) - 0.10
+    center = np.array([0.0, 0.5 * (back + front), 0.5 * top])
+    half = np.array([0.25, 0.5 * (back - front), 0.5 * top])
+    return SeatSpec(center, half, spheres)
+
+
 # wrist axes holding a box by its ±x faces: fingers forward (−y_W), palms inwards, thumbs up
 HAND_R = {
     "left": np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
@@ -837,7 +1147,8 @@ def _box_hands(box_p: np.ndarray, box_R: np.ndarray, anchors: dict, hand_R=HAND_
 
 
 def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int = 0) -> Scenario:
-    """The scenario ``name`` (``a``–``d``) for the model ``sm`` (see the module docstring).
+    """The scenario ``name`` (``a``–``j``) for the model ``sm`` (see the module docstring;
+    ``i`` and ``j`` need a model built with :func:`seat_spec`).
 
     ``duration_s`` rescales the scenario's timeline (default :data:`DEFAULT_DURATION_S`).
     ``seed`` 0 gives the nominal amplitudes; other seeds vary them by up to ±15 %.
@@ -904,8 +1215,8 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
             f"{T['l0']:.2f} s to {T['d1']:.2f} s, back to double support",
         )  # fmt: skip
 
-    if name == "c":
-        box = BOX_C
+    if name in ("c", "g"):
+        box = BOX_C if name == "c" else BOX_G
         m_b = box.mass_kg
         lift, lower, squat = 0.25 * jitter(), 0.12 * jitter(), 0.10 * jitter()
         z0 = 1.0
@@ -926,28 +1237,49 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
             down = minjerk(t, T["d0"], T["d1"]) - minjerk(t, T["r0"], T["r1"])
             bp = np.array([0.0, y_box, z0 + lift * up - lower * down])
             bR = np.eye(3)
-            c = ((m_h + m_b) * st.center - m_b * bp[:2]) / m_h
+            box_com = bp if box.weight_kg == 0.0 else bp + bR @ box.com_m
+            c = ((m_h + m_b) * st.center - m_b * box_com[:2]) / m_h
             return Targets(
                 feet, c, st.pelvis_z - squat * down, st.pelvis_R, _box_hands(bp, bR, anchors),
                 (bp, bR),
             )  # fmt: skip
 
         what = f"{m_b:.1f} kg box welded to the palms, lifted {lift:.3f} m"
+        if name == "g":
+            what = (
+                f"{m_b:.1f} kg box with its COM {100 * np.linalg.norm(box.com_m):.0f} cm "
+                "forward of its centre, between flat palms on its side faces (welded), "
+                f"lifted {lift:.3f} m"
+            )
         if lower > 0.0:
             what += f", lowered {lower:.3f} m below the start with a {squat:.3f} m squat, returned"
         else:
             what += " and lowered back"
-        return Scenario(name, D, targets, both, rest_posture(sm), box, True, False, what)
+        if name == "c":
+            return Scenario(name, D, targets, both, rest_posture(sm), box, True, False, what)
+        return Scenario(
+            name, D, targets, both, rest_posture(sm), box, True, False, what,
+            hand_candidates=True,
+        )  # fmt: skip
 
-    if name in ("d", "e"):
-        box = BOX_D
+    if name in ("d", "e", "h"):
+        box = BOX_H if name == "h" else BOX_D
         m_b, mu = box.mass_kg, box.floor_friction
         hx, hy, hz = box.half_size_m
         T = {n: v * k for n, v in dict(p0=0.5, p1=2.5, q0=3.5, q1=5.5).items()}
         ramp = 0.3 * k  # friction builds up / fades over this time around each slide
         # ±1 per slide (+1 forward): d pushes twice, e pushes once and pulls back
-        second = 1.0 if name == "d" else -1.0
-        if name == "d":  # palms on the back face (towards the body), fingers up
+        second = -1.0 if name == "e" else 1.0
+        if name == "h":  # palms on the back face near its top, fingers up
+            push = 0.08 * jitter()
+            y0 = st.pelvis_y - 0.17 - hy
+            hand_h = 2 * hz - 0.12
+            anchors = {
+                "left": np.array([0.1, hy, hand_h - hz]),
+                "right": np.array([-0.1, hy, hand_h - hz]),
+            }
+            hand_R = HAND_R_PUSH
+        elif name == "d":  # palms on the back face (towards the body), fingers up
             push = 0.07 * jitter()
             y0 = st.pelvis_y - 0.17 - hy
             hand_h = 2 * hz - 0.14
@@ -999,6 +1331,12 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
                 f"{m_b:.1f} kg box (friction {mu}) pushed twice {push:.3f} m forward over "
                 "the floor, palms welded to its back face"
             )
+        elif name == "h":
+            what = (
+                f"tall {m_b:.1f} kg box ({2 * hz:.1f} m, friction {mu}) pushed twice "
+                f"{push:.3f} m forward over the floor, palms welded to its back face "
+                f"{hand_h:.2f} m up"
+            )
         else:
             what = (
                 f"{m_b:.1f} kg box (friction {mu}) welded to the palms at its sides, pushed "
@@ -1006,6 +1344,73 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
             )
         return Scenario(
             name, D, targets, both, rest_posture(sm), box, True, True, what, slide
+        )  # fmt: skip
+
+    if name == "f":
+        swing, elbow = ARM_SWING_RAD * jitter(), ARM_SWING_ELBOW_RAD * jitter()
+        f_hz = ARM_SWING_HZ
+        ramp = min(0.75, 0.25 * D)  # the swing amplitude fades in and out over this time
+        base = rest_posture(sm)
+        arm_joints = (16, 17, 18, 19)
+
+        def swing_posture(t):
+            w = minjerk(t, 0.0, ramp) - minjerk(t, D - ramp, D)
+            s = w * np.sin(2.0 * np.pi * f_hz * min(t, D))  # +1: both arms forward
+            flex = elbow * w * (0.5 + 0.5 * s)  # the elbows bend more in the forward swing
+            q = base.copy()
+            for j, side_sign, angle in ((16, 1.0, -ARM_DOWN_RAD), (17, -1.0, ARM_DOWN_RAD)):
+                R = Rotation.from_rotvec([-swing * s, 0.0, 0.0]) * Rotation.from_rotvec(
+                    [0.0, 0.0, angle]
+                )
+                a = sm.qposadr[j]
+                x, y, z, qw = R.as_quat()
+                q[a : a + 4] = (qw, x, y, z)
+                a = sm.qposadr[j + 2]  # elbow: flexion brings the forearm forward
+                x, y, z, qw = Rotation.from_rotvec([0.0, -side_sign * flex, 0.0]).as_quat()
+                q[a : a + 4] = (qw, x, y, z)
+            return q
+
+        def targets(t):
+            return Targets(
+                feet, st.center, st.pelvis_z, st.pelvis_R, posture=swing_posture(t),
+                posture_joints=arm_joints,
+            )  # fmt: skip
+
+        return Scenario(
+            name, D, targets, both, rest_posture(sm), None, False, False,
+            f"both arms swung fore-aft in phase, shoulders ±{np.degrees(swing):.0f}° and "
+            f"elbows up to {np.degrees(elbow):.0f}° at {f_hz:.1f} Hz, double support, feet "
+            "flat, the COM held over the feet",
+        )  # fmt: skip
+
+    if name in ("i", "j"):
+        seat = sm.seat
+        if seat is None:
+            raise ValueError(f"scenario {name} needs a model with a seat (seat_spec)")
+        lean_amp = SEAT_LEAN_RAD * jitter()
+        n_lean = max(1, int(round(D / 3.0)))  # about 3 s per forward-and-back lean
+        P = D / n_lean
+        sp = seated_pose(sm)
+        q0, seat_feet, pelvis_R = sp.q, sp.feet, sp.pelvis_R
+        top = seat.top_z_m
+        points = tuple((j, o, p, (0, 1, 2)) for j, o, p in sp.buttocks)
+
+        def lean(t):
+            return lean_amp * np.sin(np.pi * min(t, D) / D) ** 2 * np.sin(2.0 * np.pi * t / P)
+
+        def targets(t):
+            return Targets(
+                seat_feet, None, None, pelvis_R, posture=seated_posture(sm, lean(t)),
+                posture_joints=(3, 6, 9), points=points,
+            )  # fmt: skip
+
+        what = (
+            f"seated on a box seat ({top:.2f} m high{', voxels' if name == 'j' else ''}), "
+            f"{n_lean} slow forward-and-back trunk lean(s) of ±{np.degrees(lean_amp):.0f}°, "
+            "feet flat on the floor"
+        )
+        return Scenario(
+            name, D, targets, both, q0, None, False, False, what, seat=True,
         )  # fmt: skip
 
     raise ValueError(f"unknown scenario {name!r}; choose from {SCENARIOS}")
@@ -1037,6 +1442,9 @@ class Gains:
     reg_split : weight of the COM-dependent left/right split of the vertical foot forces,
         scaled by ``1 / (min(share, 1 − share) + 0.02)²``.
     weight_pelvis, weight_box : tracking weights of those dofs (joints: 1).
+    reg_seat_feet, seat_feet_lever : seated (scenarios i, j): weight (per N²) pulling the
+        feet's total vertical force to ``seat_feet_lever`` × the lever-rule share of the
+        weight (the COM's place between the buttocks' midpoint and the feet's centre).
     """
 
     joint_hz: float = 2.0
@@ -1051,6 +1459,8 @@ class Gains:
     reg_split: float = 1e-7
     weight_pelvis: float = 10.0
     weight_box: float = 1e-2
+    reg_seat_feet: float = 1e-5
+    seat_feet_lever: float = 0.6
 
 
 LAMBDA_FLOOR_REG = 1e-7
@@ -1095,6 +1505,7 @@ class WholeBodyController:
         self.dq = np.zeros(nv)
         self.landed = np.ones(2, dtype=bool)
         self.last = {}
+        self.seat_pts = [_scene_point(sm, p) for p in SEAT_PARTS] if sc.seat else []
 
     def set_welds(self, data) -> None:
         """Fix the weld relative poses at the current state (palm point on the box) and write
@@ -1170,6 +1581,41 @@ class WholeBodyController:
             reg.append(
                 ({fz_index["left"]: 1.0 - share_left, fz_index["right"]: -share_left},
                  g.reg_split * edge, 0.0)
+            )  # fmt: skip
+        if self.sc.seat:
+            # buttocks: the pelvis does not move except for pitch about the line through the
+            # two buttock points (two point contacts carry no moment about it); the wrench at
+            # their midpoint (force, moment about world y and z) is a multiplier
+            p = np.mean([_world_point(data, sm.body_ids[j], o) for j, o in self.seat_pts[:2]],
+                        axis=0)  # fmt: skip
+            J, bias = self.jac.at(data, sm.body_ids[0], p, with_dot=True)
+            rows = [0, 1, 2, 4, 5]
+            kin_J.append(J[rows])
+            kin_b.append(-bias[rows] - g.constraint_kd * (J[rows] @ data.qvel))
+            s = add_lambda(J[rows].T)
+            for r in (0, 1):
+                reg.append(({s + r: 1.0}, g.reg_force, 0.0))
+            for r in (3, 4):
+                reg.append(({s + r: 1.0}, g.reg_moment, 0.0))
+            # thighs: a force each at the thigh candidate (the pelvis and feet constraints
+            # already fix the point's height, so it is no constraint of its own)
+            for j, o in self.seat_pts[2:]:
+                b = sm.body_ids[j]
+                J = self.jac.at(data, b, _world_point(data, b, o))
+                s = add_lambda(J[:3].T)
+                for r in (0, 1):
+                    reg.append(({s + r: 1.0}, g.reg_force, 0.0))
+            # the seat / feet split is statically indeterminate: the feet carry
+            # seat_feet_lever × the lever-rule share of the COM between the buttocks and the
+            # feet; the pitch balance then sets the buttocks' and thighs' shares
+            pf = 0.5 * (sole_pose(sm, data, "left")[0] + sole_pose(sm, data, "right")[0])[:2]
+            d = pf - p[:2]
+            c = data.subtree_com[sm.body_ids[0]][:2]
+            share = g.seat_feet_lever * float(np.clip((c - p[:2]) @ d / (d @ d), 0.0, 1.0))
+            weight = sm.human_mass_kg * float(np.linalg.norm(m.opt.gravity))
+            reg.append(
+                ({fz_index["left"]: 1.0, fz_index["right"]: 1.0}, g.reg_seat_feet,
+                 share * weight)
             )  # fmt: skip
         if sm.box is not None:
             bb = sm.box_body
@@ -1298,6 +1744,10 @@ class _Recorder:
         self.box_hand_force = z3()
         self.box_floor_force = z3()
         self.box_floor_moment = z3()
+        self.seat_force = z3(len(SEAT_PARTS))
+        self.seat_moment = z3(len(SEAT_PARTS))
+        self.seat_contact = np.zeros((n_steps, len(SEAT_PARTS)), dtype=bool)
+        self.seat_index = {gid: k for k, gid in enumerate(sm.seat_part_geoms.values())}
         self.com_acc = z3()
         self.box_acc = z3()
         self.joint_torque = np.zeros((n_steps, 69))
@@ -1338,6 +1788,8 @@ class _Recorder:
                     group[r] = self.geom_side[gid]
                 elif gid == sm.box_geom:
                     group[r] = 4
+                elif sm.seat_geom in (g1, g2):  # MuJoCo may swap a pair's geoms
+                    group[r] = 5 + self.seat_index[g1 if g2 == sm.seat_geom else g2]
             elif int(types[r]) == self.cnstr_equality:
                 for i, side in enumerate(SIDES):
                     if ids[r] == sm.weld_ids.get(side, -2):
@@ -1355,6 +1807,15 @@ class _Recorder:
         for i in range(2):
             gf = J[group == i].T @ f[group == i]
             self.foot_force[n, i], self.foot_moment[n, i] = on_human(gf)
+        if sm.seat is not None:
+            for k in range(len(SEAT_PARTS)):
+                gf = J[group == 5 + k].T @ f[group == 5 + k]
+                self.seat_force[n, k], self.seat_moment[n, k] = on_human(gf)
+            for c in range(data.ncon):
+                g1, g2 = data.contact.geom[c]
+                if sm.seat_geom in (g1, g2):
+                    part = g1 if g2 == sm.seat_geom else g2
+                    self.seat_contact[n, self.seat_index[part]] = True
         if sm.box is not None:
             bb = sm.box_body
             R_b = data.xmat[bb].reshape(3, 3)
@@ -1423,8 +1884,9 @@ def run_scenario(
     """Build, settle, simulate and record scenario ``name``; see :func:`simulate`."""
     t_wall = time.perf_counter()
     body = nominal_body()
-    box = {"c": BOX_C, "d": BOX_D, "e": BOX_D}.get(name)
-    sm = build_sim_model(body, box)
+    box = {"c": BOX_C, "d": BOX_D, "e": BOX_D, "g": BOX_G, "h": BOX_H}.get(name)
+    seat = seat_spec(build_sim_model(body)) if name in ("i", "j") else None
+    sm = build_sim_model(body, box, seat)
     sc = scenario(sm, name, duration_s, seed)
     ref = build_reference(sm, sc)
     t_ref = time.perf_counter() - t_wall
@@ -1520,9 +1982,21 @@ def _seq_arrays(sm: SimModel, sc: Scenario, qpos: np.ndarray, box_p, box_R) -> d
             obj_rot=box_R,
             obj_trans=box_p,
             obj_mass=np.array(sm.box.mass_kg),
-            obj_com=np.zeros(3),
+            obj_com=np.zeros(3) if sm.box.weight_kg == 0.0 else sm.box.com_m,
             obj_inertia=sm.box.inertia_kgm2,
         )
+    if sm.seat is not None:
+        if sc.name == "j":
+            occ, origin = sm.seat.voxels()
+            out.update(
+                scene_occupancy=occ, scene_origin=origin, scene_voxel_size=np.array(SEAT_VOXEL_M)
+            )
+        else:
+            verts, faces = sm.seat.mesh()
+            out.update(scene_verts=verts, scene_faces=faces)
+    if sc.hand_candidates:
+        out["hand_contact_joint"] = np.repeat([WRIST[s] for s in SIDES], 4).astype(np.int64)
+        out["hand_contact_offset"] = np.concatenate([palm_rectangle(sm.body, s) for s in SIDES])
     return out
 
 
@@ -1565,6 +2039,14 @@ def _truth_arrays(sm: SimModel, sc: Scenario, rec: _Recorder, frame_steps) -> di
         "foot_contact_fraction": contact_frac,
         "foot_contact_instant": rec.foot_contact[frame_steps],
     }
+    if sm.seat is not None:
+        out.update(
+            seat_force=avg(rec.seat_force.sum(axis=1)),
+            seat_force_parts=avg(rec.seat_force),
+            seat_moment_parts=avg(rec.seat_moment),
+            seat_force_instant=rec.seat_force.sum(axis=1)[frame_steps],
+            seat_contact=np.any(rec.seat_contact[idx], axis=1),
+        )
     if sm.box is not None:
         out.update(
             obj_mass=np.array(sm.box.mass_kg),
@@ -1593,6 +2075,8 @@ def newton_check(truth: dict) -> dict:
     g = truth["gravity"]
     m = float(truth["body_mass"])
     r = m * (truth["com_acc"] - g) - truth["ground_force"] - truth["object_force"]
+    if "seat_force" in truth:
+        r = r - truth["seat_force"]
     W = m * float(np.linalg.norm(g))
     out = {"human_residual_N": r, "human_max_frac_bw": float(np.abs(r).max() / W)}
     if "obj_mass" in truth:
@@ -1635,6 +2119,8 @@ def kinematic_check(seq_arrays: dict, truth: dict, trim: int = 3) -> dict:
     m = body.total_mass_kg
     W = m * float(np.linalg.norm(g))
     r = m * (second_diff(com) - g) - truth["ground_force"] - truth["object_force"]
+    if "seat_force" in truth:
+        r = r - truth["seat_force"]
     r = r[sl]
     out = {
         "human_rms_frac_bw": float(np.sqrt(np.mean(np.sum(r**2, axis=1))) / W),
@@ -1644,7 +2130,10 @@ def kinematic_check(seq_arrays: dict, truth: dict, trim: int = 3) -> dict:
     if seq.obj is not None:
         mb = seq.obj.mass_kg
         Wb = mb * float(np.linalg.norm(g))
-        rb = mb * (second_diff(seq.obj.trans_m) - g) - truth["box_hand_force"]
+        x_box = seq.obj.trans_m
+        if seq.obj.com_m is not None and np.any(seq.obj.com_m != 0.0):
+            x_box = x_box + np.einsum("tij,j->ti", seq.obj.rot, seq.obj.com_m)
+        rb = mb * (second_diff(x_box) - g) - truth["box_hand_force"]
         rb = (rb - truth["box_floor_force"])[sl]
         out["box_rms_frac_weight"] = float(np.sqrt(np.mean(np.sum(rb**2, axis=1))) / Wb)
         out["box_max_frac_weight"] = float(np.abs(rb).max() / Wb)
@@ -1675,8 +2164,15 @@ TRUTH_KEYS = {
     "ground_force_instant": "(T, 3) N: ground_force at the frame instant (no averaging)",
     "object_force_instant": "(T, 3) N: object_force at the frame instant",
     "pelvis_height_ref": "(T,) m: the reference pelvis height",
+    "seat_force": "(T, 3) N, world: total force of the seat on the human (scenarios i, j)",
+    "seat_force_parts": "(T, 4, 3) N, world: per seat sphere (SEAT_PARTS order: left, right "
+    "buttock, left, right thigh)",
+    "seat_moment_parts": "(T, 4, 3) N·m, world, about the world origin: per seat sphere",
+    "seat_force_instant": "(T, 3) N: seat_force at the frame instant",
+    "seat_contact": "(T, 4) bool: the seat sphere touched the seat at some step of the window",
 }
-"""The per-frame arrays of ``truth.npz`` (box keys only in scenarios c, d). Scalars: ``fps``,
+"""The per-frame arrays of ``truth.npz`` (box keys only in the box scenarios c, d, e, g, h;
+seat keys only in i, j, where ``ground_force`` is the feet's alone). Scalars: ``fps``,
 ``physics_dt_s``, ``body_mass``, ``obj_mass``, ``gravity`` (3,), ``averaging`` (str)."""
 
 
@@ -1688,7 +2184,9 @@ def simulate(
     Parameters
     ----------
     scenario : ``"a"`` squat and sway, ``"b"`` single support, ``"c"`` box lift, ``"d"`` box
-        push, ``"e"`` box drag by a side grasp (see the module docstring).
+        push, ``"e"`` box drag by a side grasp, ``"f"`` arm swing, ``"g"`` palm-held box with
+        an off-centre COM, ``"h"`` tall heavy box push, ``"i"`` seated lean (seat mesh),
+        ``"j"`` the same with a voxel seat (see the module docstring).
     duration_s : recorded length, s (default :data:`DEFAULT_DURATION_S`; the plan's timeline
         is scaled to it, down to :data:`MIN_DURATION_S`).
     out_dir : when given, files go to ``out_dir / "<scenario>_<name>" / {seq,truth}.npz``.
@@ -1717,7 +2215,7 @@ def simulate(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pipelines.simulate {a,b,c,d,e,all} --out DIR [--duration S] [--seed N]``."""
+    """``python -m pipelines.simulate {a,...,j,all} --out DIR [--duration S] [--seed N]``."""
     parser = argparse.ArgumentParser(description="simulate ground-truth force sequences")
     parser.add_argument("scenario", choices=[*SCENARIOS, "all"])
     parser.add_argument("--out", type=Path, required=True, help="output folder")

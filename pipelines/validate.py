@@ -1,17 +1,45 @@
-"""`make validate`: the solver against MuJoCo simulations with known forces (issue #4 targets).
+"""`make validate`: the labeller against MuJoCo simulations with known forces (issues #4, #13).
 
-For each scenario of :mod:`pipelines.simulate` (``a`` squat and sway, ``b`` single support,
-``c`` box lift, ``d`` box push; ``e``, a box dragged by a side grasp, is a force the contact
-law cannot make and is run only when asked for): simulate, label with ``forcelabel``'s own path
-(:func:`forcelabel.labeling.label_sequence`), and compare with the truth, dropping
-:data:`TRIM_FRAMES` frames at each end. Printed per case, with the targets:
+Each scenario of :mod:`pipelines.simulate` is simulated **once** (cached under ``--out``), then
+labelled under every capture-like perturbation of :mod:`pipelines.perturb` (the truth stays,
+only the ``seq.npz`` arrays the labeller is given change) by ``forcelabel``'s own path
+(:func:`forcelabel.labeling.label_sequence`) and compared with the truth, dropping
+:data:`TRIM_FRAMES` frames at each end. Scenario properties (object, push, holding grasp, run
+by default) come from :data:`SCENARIOS`; only letters :mod:`pipelines.simulate` has are run.
 
-- total ground force RMSE, % of body weight (≤ 3);
-- total hand–object force RMSE, % of the object's weight (≤ 5);
-- joint-torque RMSE, N·m (reported; no target);
-- median root residual force, % of body weight (≤ 1);
-- largest adhesive normal force of a scene point, N (≤ 1);
-- largest force on a foot in frames where it is truly off the ground, % of body weight (≤ 2).
+Columns of the one printed table, with the targets (a case passes when it meets them all):
+
+- ``ground``: total ground-force RMSE, % of body weight, ≤ ``floor`` + 0.5. Seated
+  scenarios (:attr:`ScenarioProps.seat`): the truth's ``ground_force`` is the floor's force on
+  the feet alone, so ``ground`` compares the labels' foot points (:func:`_is_foot_point`)
+  with it, and the target applies to the total, feet + seat (every scene point against
+  ``ground_force + seat_force``), ≤ ``floor`` + 0.5: how the body's load divides between
+  seat and feet is statically indeterminate, and has its own column and target, ``seat``;
+- ``floor`` (Newton floor): the RMSE the given kinematics alone imply, with the labeller's
+  own body and filter: ``m (a_com − g)`` (the root-force row of
+  ``prepare_stages(...).dyn.tau_id``) minus the truth's ``object_force``, against the truth's
+  ``ground_force`` (seated: ``ground_force + seat_force``, the total);
+- ``seat`` (seated scenarios): the seat-vs-floor split, RMSE of the summed force of the labels'
+  other scene points (buttocks, thighs, back, palms: everything but the feet) against the
+  truth's ``seat_force`` (the seat's force on the human), % of body weight, ≤ 3;
+- ``hand``: total hand–object force RMSE, % of the object's weight, ≤ ``hfloor`` + 3
+  (push scenarios: reported only, in parentheses);
+- ``hfloor``: the same floor for the hands: ``−(m_o (a_o − g) − box_floor_force)`` from the
+  labeller's object dynamics (``obj_dyn.wrench_W``) against the truth's ``object_force``;
+- ``τ ratio``: RMSE of the per-joint torque norms ``‖τ_j‖`` (23 per frame; frame-free, so a
+  rotated rest frame does not matter) over the RMS of the truth's norms, ≤ 0.3 (0.5 with
+  jitter, 0.6 in push scenarios);
+- ``root``: median root residual force, % of body weight, ≤ 1;
+- ``adh``: largest adhesive normal force of a scene point, N, ≤ 1;
+- ``foot``: largest force on a foot in frames where it is truly off the ground, % BW, ≤ 2;
+- ``squeeze`` (holding scenarios): the largest ratio over frames of the summed hand normal
+  force ``Σ_c max(0, λ_c · n_c)`` (``n`` the object's outward normal at each hand point,
+  ``prepare_stages(...).hand_in.normal``) to ``3 m_o (g + ‖a_o‖) + 20 N`` (``a_o`` the truth's
+  box acceleration), ≤ 1: no squeeze;
+- ``conv``: every solve window converged (``labels.quality["converged"]``).
+
+Usage: ``python -m pipelines.validate [SCENARIOS] [--perturb p1,p2|all] [--duration S]
+[--out DIR] [--jobs N]``; exit status 1 when any case misses a target.
 """
 
 from __future__ import annotations
@@ -20,108 +48,452 @@ import argparse
 import sys
 import tempfile
 import time
+import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pipelines import perturb as P
+
 TRIM_FRAMES = 3
+
+
+@dataclass(frozen=True)
+class ScenarioProps:
+    """What the validator needs to know of a scenario.
+
+    has_object : an object is in the sequence (hand columns, ``hands_*`` perturbations).
+    push : the hands push the object along the floor (hand force reported only, looser τ).
+    holding : the hands hold the object off the floor (the squeeze check applies).
+    seat : the body sits on a static seat; the truth has ``seat_force`` besides the feet's
+        ``ground_force`` (the ``seat`` column; ``ground`` compares the feet only).
+    default : run when no scenarios are named.
+    """
+
+    has_object: bool = False
+    push: bool = False
+    holding: bool = False
+    seat: bool = False
+    default: bool = True
+
+
+SCENARIOS: dict[str, ScenarioProps] = {
+    "a": ScenarioProps(),  # squat and sway
+    "b": ScenarioProps(),  # single support
+    "c": ScenarioProps(has_object=True, holding=True),  # box lift
+    "d": ScenarioProps(has_object=True, push=True),  # box push
+    "e": ScenarioProps(has_object=True, push=True, default=False),  # side-grasp drag
+    "f": ScenarioProps(),  # arm swing
+    "g": ScenarioProps(has_object=True, holding=True),  # flat-palm box hold
+    "h": ScenarioProps(has_object=True, push=True),  # tall box push
+    "i": ScenarioProps(seat=True),  # sitting, the seat a scene mesh
+    "j": ScenarioProps(seat=True),  # sitting, the same seat a 2 cm occupancy grid
+}
+"""Scenario properties by letter (letters :mod:`pipelines.simulate` lacks are skipped)."""
+
 TARGETS = {
-    "ground_rmse_pct_bw": 3.0,
-    "hand_rmse_pct_obj": 5.0,
     "root_median_pct_bw": 1.0,
     "adhesion_N": 1.0,
     "foot_off_pct_bw": 2.0,
+    "ground_excess_pct_bw": 0.5,
+    "hand_excess_pct_obj": 3.0,
+    "squeeze_ratio": 1.0,
+    "seat_split_pct_bw": 3.0,
 }
+"""Upper limits of figures of :func:`compare` (``ground_excess_pct_bw`` = ground RMSE − Newton
+floor, seated: the total's RMSE − floor; ``hand_excess_pct_obj`` = hand RMSE − hand floor, not
+in push scenarios; ``seat_split_pct_bw``, seated only: issue #13's seat-vs-floor split); the
+joint torque target is per case (:func:`torque_target`), and every window must converge."""
+TORQUE_TARGET = {"exact": 0.3, "jitter": 0.5, "push": 0.6}
+"""Joint-torque norm RMSE over the truth's RMS norm: exact kinematics, jittered, push."""
+SQUEEZE_FACTOR, SQUEEZE_MARGIN_N = 3.0, 20.0
+"""Squeeze limit per frame: ``SQUEEZE_FACTOR · m_o (g + ‖a_o‖) + SQUEEZE_MARGIN_N``."""
+
+
+def props(scenario: str) -> ScenarioProps:
+    """The properties of ``scenario`` (unknown letters: no object, no push, no holding)."""
+    return SCENARIOS.get(scenario, ScenarioProps(default=False))
+
+
+def torque_target(scenario: str, perturbation: str) -> float:
+    """Joint-torque target of a case (:data:`TORQUE_TARGET`; the loosest that applies)."""
+    if props(scenario).push:
+        return TORQUE_TARGET["push"]
+    return TORQUE_TARGET["jitter" if perturbation in P.NOISY else "exact"]
 
 
 def _rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=-1))))
 
 
-def compare(labels: dict, truth: dict) -> dict:
-    """Error figures of one labelled scenario against its truth (see the module docstring)."""
+def _is_foot_point(name: str, side: str) -> bool:
+    """A sole point of ``side``: a default name (``left_heel_medial``, ``left_toe``) or one of
+    explicit candidates (``scene3_left_ankle``, ``scene4_left_foot``)."""
+    if name.startswith(side) and any(k in name for k in ("heel", "ball", "toe")):
+        return True
+    return name.endswith((f"_{side}_ankle", f"_{side}_foot"))
+
+
+def scene_force_truth(truth: dict) -> np.ndarray:
+    """The truth's total force of the static scene on the human (T, 3) N: ``ground_force``,
+    plus ``seat_force`` when seated."""
+    total = np.asarray(truth["ground_force"], float)
+    return total + truth["seat_force"] if "seat_force" in truth else total
+
+
+def foot_mask(names) -> np.ndarray:
+    """(Cs,) bool: the scene points that are sole points of either foot
+    (:func:`_is_foot_point`), the ones the truth's ``ground_force`` of a seated scenario
+    covers."""
+    return np.array([any(_is_foot_point(str(n), s) for s in ("left", "right")) for n in names])
+
+
+def floors(stages, truth: dict) -> dict:
+    """Newton floors (see the module docstring): what the given kinematics alone imply.
+
+    Returns ``ground_floor_pct_bw`` (seated: against the truth's ground + seat force) and,
+    with an object, ``hand_floor_pct_obj``.
+    """
     sl = slice(TRIM_FRAMES, -TRIM_FRAMES)
     weight = float(truth["body_mass"]) * float(np.linalg.norm(truth["gravity"]))
+    implied = stages.dyn.tau_id[:, 72:75].copy()
+    if "object_force" in truth and "obj_mass" in truth:
+        implied -= truth["object_force"]
+    out = {"ground_floor_pct_bw": 100 * _rmse(implied[sl], scene_force_truth(truth)[sl]) / weight}
+    if stages.obj_dyn is not None and "box_floor_force" in truth:
+        obj_weight = float(truth["obj_mass"]) * float(np.linalg.norm(truth["gravity"]))
+        on_human = -(stages.obj_dyn.wrench_W[:, 3:6] - truth["box_floor_force"])
+        out["hand_floor_pct_obj"] = (
+            100 * _rmse(on_human[sl], truth["object_force"][sl]) / obj_weight
+        )
+    return out
+
+
+def compare(labels: dict, truth: dict, stages=None) -> dict:
+    """Error figures of one labelled case against its truth (see the module docstring).
+
+    ``stages`` (:func:`forcelabel.labeling.prepare_stages` of the labelled sequence) adds the
+    floors and the squeeze figure.
+    """
+    sl = slice(TRIM_FRAMES, -TRIM_FRAMES)
+    g = float(np.linalg.norm(truth["gravity"]))
+    weight = float(truth["body_mass"]) * g
+    tau_l = labels["tau"][sl, :69].reshape(-1, 23, 3)
+    tau_t = truth["joint_torque"][sl].reshape(-1, 23, 3)
+    norm_l, norm_t = np.linalg.norm(tau_l, axis=-1), np.linalg.norm(tau_t, axis=-1)
+    lambda_s = labels["lambda_s"]
+    total = 100 * _rmse(lambda_s.sum(1)[sl], scene_force_truth(truth)[sl]) / weight
     out = {
-        "ground_rmse_pct_bw": 100
-        * _rmse(labels["lambda_s"].sum(1)[sl], truth["ground_force"][sl])
-        / weight,
-        "joint_torque_rmse_Nm": float(
-            np.sqrt(np.mean((labels["tau"][sl, :69] - truth["joint_torque"][sl]) ** 2))
-        ),
-        "joint_torque_truth_rms_Nm": float(np.sqrt(np.mean(truth["joint_torque"][sl] ** 2))),
+        "ground_rmse_pct_bw": total,
+        "joint_torque_rmse_Nm": float(np.sqrt(np.mean((tau_l - tau_t) ** 2))),
+        "joint_torque_truth_rms_Nm": float(np.sqrt(np.mean(tau_t**2))),
+        "torque_norm_rmse_Nm": float(np.sqrt(np.mean((norm_l - norm_t) ** 2))),
+        "torque_norm_truth_rms_Nm": float(np.sqrt(np.mean(norm_t**2))),
         "root_median_pct_bw": 100
         * float(np.median(np.linalg.norm(labels["residual_root"][sl, 3:6], axis=1)))
         / weight,
         "adhesion_N": float(max(0.0, -labels["normal_force_s"][sl].min())),
     }
+    out["torque_norm_ratio"] = out["torque_norm_rmse_Nm"] / max(
+        out["torque_norm_truth_rms_Nm"], 1e-12
+    )
+    if "seat_force" in truth:  # the floor's force on the feet, the seat's on the rest
+        feet = foot_mask(labels["names_s"])
+        out["total_rmse_pct_bw"] = total
+        out["ground_rmse_pct_bw"] = (
+            100 * _rmse(lambda_s[:, feet].sum(1)[sl], truth["ground_force"][sl]) / weight
+        )
+        out["seat_split_pct_bw"] = (
+            100 * _rmse(lambda_s[:, ~feet].sum(1)[sl], truth["seat_force"][sl]) / weight
+        )
     if "obj_mass" in truth:
-        obj_weight = float(truth["obj_mass"]) * float(np.linalg.norm(truth["gravity"]))
+        obj_weight = float(truth["obj_mass"]) * g
         hand = _rmse(labels["lambda_o"].sum(1)[sl], truth["object_force"][sl])
         out["hand_rmse_pct_obj"] = 100 * hand / obj_weight
     names = [str(n) for n in labels["names_s"]]
     worst = 0.0
     for foot, side in enumerate(("left", "right")):
-        mask = np.array(
-            [n.startswith(side) and any(k in n for k in ("heel", "ball", "toe")) for n in names]
-        )
+        mask = np.array([_is_foot_point(n, side) for n in names])
         off = ~truth["foot_contact"][:, foot]
         off[:TRIM_FRAMES] = off[-TRIM_FRAMES:] = False
-        if off.any():
+        if off.any() and mask.any():
             force = np.linalg.norm(labels["lambda_s"][off][:, mask].sum(axis=1), axis=1)
             worst = max(worst, 100 * float(force.max()) / weight)
     out["foot_off_pct_bw"] = worst
-    out["passed"] = all(out[k] <= v for k, v in TARGETS.items() if k in out)
+    if stages is not None:
+        out.update(floors(stages, truth))
+        ground = out.get("total_rmse_pct_bw", out["ground_rmse_pct_bw"])
+        out["ground_excess_pct_bw"] = ground - out["ground_floor_pct_bw"]
+        if "hand_rmse_pct_obj" in out and "hand_floor_pct_obj" in out:
+            out["hand_excess_pct_obj"] = out["hand_rmse_pct_obj"] - out["hand_floor_pct_obj"]
+        if stages.hand_in is not None and "obj_mass" in truth:
+            m_o = float(truth["obj_mass"])
+            acc = truth["box_acc"] if "box_acc" in truth else stages.obj_dyn.acom_W
+            limit = SQUEEZE_FACTOR * m_o * (g + np.linalg.norm(acc, axis=1)) + SQUEEZE_MARGIN_N
+            normal = np.einsum("tci,tci->tc", labels["lambda_o"], stages.hand_in.normal)
+            squeeze = np.maximum(normal, 0.0).sum(axis=1)
+            out["hand_normal_max_N"] = float(squeeze[sl].max())
+            out["squeeze_ratio"] = float((squeeze / limit)[sl].max())
     return out
 
 
-def run(
-    scenarios: str = "abcd", duration_s: float | None = None, out_dir: Path | None = None, cfg=None
+def verdict(figures: dict, scenario: str, perturbation: str) -> list[str]:
+    """The targets a case misses (empty: it passes)."""
+    p = props(scenario)
+    missed = []
+    for key, limit in TARGETS.items():
+        if key not in figures:
+            continue
+        if key == "hand_excess_pct_obj" and p.push:
+            continue
+        if key == "squeeze_ratio" and not p.holding:
+            continue
+        if not figures[key] <= limit:
+            missed.append(key)
+    if not figures["torque_norm_ratio"] <= torque_target(scenario, perturbation):
+        missed.append("torque_norm_ratio")
+    if not figures.get("converged", True):
+        missed.append("converged")
+    return missed
+
+
+# --------------------------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------------------------
+
+
+def _load_npz(path: Path) -> dict:
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def scenario_data(name: str, duration_s: float | None, root: Path) -> tuple[dict, dict]:
+    """``(seq, truth)`` arrays of scenario ``name``: read from ``root`` when a simulation of
+    the same length is there, else simulated (and written there)."""
+    from pipelines import simulate as S
+
+    folder = root / f"{name}_{S.SCENARIO_NAMES.get(name, name)}"
+    length = duration_s if duration_s is not None else S.DEFAULT_DURATION_S[name]
+    frames = int(round(length * S.FPS_HZ)) + 1
+    seq_path, truth_path = folder / "seq.npz", folder / "truth.npz"
+    if seq_path.exists() and truth_path.exists():
+        seq, truth = _load_npz(seq_path), _load_npz(truth_path)
+        if len(truth["time_s"]) == frames and len(seq["root_orient"]) == frames:
+            return seq, truth
+    sim = S.simulate(name, duration_s, out_dir=root)
+    return sim["seq"], sim["truth"]
+
+
+def case_seed(scenario: str, perturbation: str) -> int:
+    """The deterministic seed of a case's perturbation."""
+    return zlib.crc32(f"{scenario}/{perturbation}".encode())
+
+
+def run_case(
+    scenario: str, perturbation: str, seq_arrays: dict, truth: dict, cfg=None, out_dir=None
 ) -> dict:
-    """Simulate, label and compare each scenario; returns ``{scenario: figures}``."""
+    """Perturb, label and compare one case; returns its figures (``error`` when it failed)."""
     from forcelabel.config import Config
-    from forcelabel.labeling import label_sequence
-    from forcelabel.sequence import read_sequence
-    from pipelines.simulate import simulate
+    from forcelabel.labeling import label_sequence, prepare_stages
+    from forcelabel.sequence import validate_sequence
 
     cfg = cfg or Config()
-    results = {}
+    start = time.perf_counter()
+    try:
+        arrays = P.perturb(perturbation, seq_arrays, case_seed(scenario, perturbation))
+        seq = validate_sequence(arrays, f"{scenario}/{perturbation}")
+        labels = label_sequence(seq, cfg)
+        stages = prepare_stages(seq, cfg, None)
+        figures = compare(labels.arrays, truth, stages)
+        figures["converged"] = bool(labels.quality["converged"])
+        figures["frames"] = labels.quality["frames"]
+        figures["ipopt"] = list(labels.quality["ipopt_status"])
+        if out_dir is not None:
+            folder = Path(out_dir)
+            folder.mkdir(parents=True, exist_ok=True)
+            np.savez(folder / "seq.npz", **arrays)
+            labels.save(folder / "labels.npz")
+    except Exception as exc:  # one broken case must not hide the others
+        figures = {"error": f"{type(exc).__name__}: {exc}"}
+    figures["solve_s"] = time.perf_counter() - start
+    figures["missed"] = (
+        ["error"] if "error" in figures else verdict(figures, scenario, perturbation)
+    )
+    figures["passed"] = not figures["missed"]
+    return figures
+
+
+def available_scenarios(scenarios: str | None) -> list[str]:
+    """The scenario letters to run: those named (or the defaults) that the simulator has."""
+    from pipelines.simulate import SCENARIOS as SIMULATED
+
+    if not scenarios:
+        return [s for s in SIMULATED if props(s).default]
+    unknown = [s for s in scenarios if s not in SIMULATED]
+    if unknown:
+        raise ValueError(f"unknown scenario(s) {''.join(unknown)}; choose from {SIMULATED}")
+    return list(dict.fromkeys(scenarios))
+
+
+def parse_perturbations(text: str | None) -> list[str]:
+    """``"all"`` / None → every perturbation; ``"a,b"`` → those (validated)."""
+    if text is None or text == "all":
+        return list(P.PERTURBATIONS)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in P.PERTURBATIONS]
+    if unknown:
+        raise ValueError(f"unknown perturbation(s) {unknown}; choose from {list(P.PERTURBATIONS)}")
+    return names
+
+
+def run(
+    scenarios: str | None = None,
+    duration_s: float | None = None,
+    out_dir: Path | None = None,
+    cfg=None,
+    perturbations: list[str] | None = None,
+    jobs: int = 1,
+) -> dict:
+    """Simulate each scenario once, label it under each perturbation and compare.
+
+    Returns ``{scenario: {perturbation: figures}}`` (``hands_*`` only for scenarios with an
+    object). ``jobs`` > 1 runs simulations and cases in that many processes.
+    """
+    from joblib import Parallel, delayed
+
+    names = available_scenarios(scenarios)
+    perts = list(perturbations) if perturbations is not None else list(P.PERTURBATIONS)
+    parallel = Parallel(n_jobs=jobs) if jobs > 1 else None
+
+    def map_(fn, args):
+        if parallel is None:
+            return [fn(*a) for a in args]
+        return parallel(delayed(fn)(*a) for a in args)
+
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(out_dir or tmp)
-        for name in scenarios:
-            sim = simulate(name, duration_s, out_dir=root)
-            start = time.perf_counter()
-            labels = label_sequence(read_sequence(sim["paths"]["seq"]), cfg)
-            figures = compare(labels.arrays, sim["truth"])
-            figures["solve_s"] = time.perf_counter() - start
-            figures["frames"] = labels.quality["frames"]
-            figures["ipopt"] = labels.quality["ipopt_status"]
-            results[name] = figures
+        root.mkdir(parents=True, exist_ok=True)
+        data = dict(zip(names, map_(scenario_data, [(n, duration_s, root) for n in names])))
+        cases = [
+            (n, p)
+            for n in names
+            for p in perts
+            if p not in P.NEEDS_OBJECT or "obj_verts" in data[n][0]
+        ]
+        cases_dir = None if out_dir is None else root / "cases"
+        args = [
+            (n, p, data[n][0], data[n][1], cfg, cases_dir and cases_dir / f"{n}_{p}")
+            for n, p in cases
+        ]
+        figures = map_(run_case, args)
+    results: dict = {n: {} for n in names}
+    for (n, p), f in zip(cases, figures):
+        results[n][p] = f
     return results
+
+
+# --------------------------------------------------------------------------------------------
+# Table
+# --------------------------------------------------------------------------------------------
+
+COLUMNS = (
+    # header, width, target text
+    ("case", 17, "target"),
+    ("ground", 8, "≤fl+.5"),
+    ("floor", 7, ""),
+    ("seat", 6, "≤3"),
+    ("hand", 8, "≤hf+3"),
+    ("hfloor", 7, ""),
+    ("τ ratio", 11, "≤.3/.5/.6"),
+    ("root", 7, "≤1"),
+    ("adh", 6, "≤1"),
+    ("foot", 6, "≤2"),
+    ("squeeze", 8, "≤1"),
+    ("conv", 5, "yes"),
+    ("time", 6, ""),
+)
+
+
+def _row(cells: list[str]) -> str:
+    first = f"{cells[0]:<{COLUMNS[0][1]}}"
+    return first + "".join(f"{c:>{w}}" for c, (_, w, _) in zip(cells[1:], COLUMNS[1:]))
+
+
+def format_table(results: dict) -> str:
+    """The one table of every case (see the module docstring for the columns)."""
+    lines = [
+        _row([c[0] for c in COLUMNS]) + "  result",
+        _row([c[2] for c in COLUMNS]),
+    ]
+
+    def num(r, key, fmt=".2f"):
+        return f"{r[key]:{fmt}}" if key in r else "-"
+
+    for scenario, cases in results.items():
+        p = props(scenario)
+        for pert, r in cases.items():
+            label = f"{scenario} {pert}"
+            if "error" in r:
+                lines.append(_row([label] + ["-"] * (len(COLUMNS) - 2) + [f"{r['solve_s']:.1f}"])
+                             + f"  FAIL {r['error'][:120]}")  # fmt: skip
+                continue
+            hand = num(r, "hand_rmse_pct_obj")
+            if p.push and hand != "-":
+                hand = f"({hand})"
+            squeeze = num(r, "squeeze_ratio") if p.holding else "-"
+            tau = f"{r['torque_norm_ratio']:.2f}/{torque_target(scenario, pert):g}"
+            status = ",".join(sorted(set(r["ipopt"])))
+            result = "PASS" if r["passed"] else "FAIL " + ",".join(r["missed"])
+            lines.append(
+                _row(
+                    [
+                        label,
+                        num(r, "ground_rmse_pct_bw"),
+                        num(r, "ground_floor_pct_bw"),
+                        num(r, "seat_split_pct_bw"),
+                        hand,
+                        num(r, "hand_floor_pct_obj"),
+                        tau,
+                        num(r, "root_median_pct_bw", ".3f"),
+                        num(r, "adhesion_N"),
+                        num(r, "foot_off_pct_bw"),
+                        squeeze,
+                        "yes" if r["converged"] else "NO",
+                        f"{r['solve_s']:.1f}",
+                    ]
+                )
+                + f"  {result}"
+                + ("" if r["converged"] else f" ({status})")
+            )
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenarios", nargs="?", default="abcd")
-    parser.add_argument("--duration", type=float, default=None, help="seconds per scenario")
-    parser.add_argument("--out", type=Path, default=None, help="keep the simulated files here")
-    args = parser.parse_args(argv)
-    results = run(args.scenarios, args.duration, args.out)
-    print(
-        f"{'case':<5}{'ground %BW':>11}{'hand %obj':>11}{'τ RMSE N·m':>12}{'root med %BW':>14}"
-        f"{'adhesion N':>12}{'foot-off %BW':>14}{'time s':>8}  result"
+    parser.add_argument(
+        "scenarios", nargs="?", default=None, help="scenario letters, e.g. abcd (default: all "
+        "default scenarios the simulator has)"
+    )  # fmt: skip
+    parser.add_argument(
+        "--perturb", default="all", help=f"comma-separated, or all: {','.join(P.PERTURBATIONS)}"
     )
-    print(f"{'target':<5}{'≤ 3':>11}{'≤ 5':>11}{'':>12}{'≤ 1':>14}{'≤ 1':>12}{'≤ 2':>14}")
-    for name, r in results.items():
-        hand = f"{r['hand_rmse_pct_obj']:.2f}" if "hand_rmse_pct_obj" in r else "-"
-        verdict = "PASS" if r["passed"] else "FAIL"
-        status = ",".join(sorted(set(r["ipopt"])))
-        print(
-            f"{name:<5}{r['ground_rmse_pct_bw']:>11.2f}{hand:>11}{r['joint_torque_rmse_Nm']:>12.2f}"
-            f"{r['root_median_pct_bw']:>14.3f}{r['adhesion_N']:>12.2f}{r['foot_off_pct_bw']:>14.2f}"
-            f"{r['solve_s']:>8.1f}  {verdict} {status}"
-        )
-    return 0 if all(r["passed"] for r in results.values()) else 1
+    parser.add_argument("--duration", type=float, default=None, help="seconds per scenario")
+    parser.add_argument("--out", type=Path, default=None, help="keep the simulations and cases")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    args = parser.parse_args(argv)
+    try:
+        perts = parse_perturbations(args.perturb)
+        available_scenarios(args.scenarios)
+    except ValueError as exc:
+        parser.error(str(exc))
+    results = run(args.scenarios, args.duration, args.out, perturbations=perts, jobs=args.jobs)
+    print(format_table(results))
+    ok = all(r["passed"] for cases in results.values() for r in cases.values())
+    n = sum(len(c) for c in results.values())
+    failed = sum(not r["passed"] for c in results.values() for r in c.values())
+    print(f"{n - failed}/{n} cases pass" + ("" if ok else f"; {failed} miss a target"))
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

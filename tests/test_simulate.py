@@ -1,6 +1,8 @@
 """MuJoCo ground truth (``pipelines/simulate.py``): the recorded forces move the bodies.
 
-Scenarios (a) squat and sway and (c) box lift run at reduced length (2 s each). The checks:
+Scenarios (a) squat and sway and (c) box lift run at reduced length (2 s each); the newer
+scenarios f–j (arm swing, palm-held box with an off-centre COM, tall box push, seated lean with
+a mesh or a voxel seat) run once each at a short length. The checks:
 Newton's law of the whole body and of the box against the recorded truth, with accelerations
 from MuJoCo's own ``cacc`` (to machine precision, far inside the 1 % of body weight asked for)
 and from the written 30 fps poses through forcelabel's own body; the written ``seq.npz`` reads
@@ -214,7 +216,7 @@ def test_cli_writes_both_files(tmp_path, capsys):
     truth = np.load(folder / "truth.npz")
     assert set(sim.TRUTH_KEYS) - {"object_force_hands"} <= set(truth.files) | {
         "box_hand_force", "box_floor_force", "box_floor_moment", "box_acc"
-    }  # fmt: skip
+    } | {k for k in sim.TRUTH_KEYS if k.startswith("seat_")}  # fmt: skip
     assert truth["joint_torque"].shape == (61, 69)
     assert "squat_sway" in capsys.readouterr().out
 
@@ -229,3 +231,188 @@ def test_box_mesh_is_a_closed_outward_solid_with_the_stated_inertia():
         np.testing.assert_allclose(mesh.center_mass, 0.0, atol=1e-12)
         inertia = mesh.moment_inertia * box.mass_kg / mesh.volume  # trimesh: unit density
         np.testing.assert_allclose(inertia, box.inertia_kgm2, atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# Scenarios f (arm swing), g (palm-held box, off-centre COM), h (tall heavy box push), i / j
+# (sitting on a seat): each run once, lazily, at a short length
+# --------------------------------------------------------------------------------------------
+
+KINEMATIC_TOL_FAST_ROTATION_FRAC_BW = 2e-3
+"""Scenario f: the 30 fps law with fast arm rotations. Measured max ≈ 9e-4 (2 s) and 8e-4
+(5 s): ball joints are integrated on SO(3), not linearly, so the triangle window is the exact
+kernel of the second difference only up to O(ω·dt) ≈ 1 % of the arms' acceleration forces."""
+
+
+class _Runs(dict):
+    def __init__(self, out):
+        super().__init__()
+        self.out = out
+
+    def __missing__(self, key):
+        name, duration_s = key
+        self[key] = sim.simulate(name, duration_s, self.out)
+        return self[key]
+
+
+@pytest.fixture(scope="module")
+def more_runs(tmp_path_factory):
+    return _Runs(tmp_path_factory.mktemp("simulate_more"))
+
+
+def _assert_newton_and_upright(res, kinematic_tol=KINEMATIC_TOL_FRAC_BW):
+    truth = res["truth"]
+    check = sim.newton_check(truth)
+    assert check["human_max_frac_bw"] < NEWTON_TOL_FRAC_BW
+    if "obj_mass" in truth:
+        assert check["box_max_frac_weight"] < NEWTON_TOL_FRAC_BW
+        assert check["third_law_max_N"] < 1e-9
+    k = res["checks"]["kinematic"]
+    assert k["human_max_frac_bw"] < kinematic_tol
+    if "obj_mass" in truth:
+        assert k["box_max_frac_weight"] < KINEMATIC_TOL_FRAC_BW
+    # the body does not fall
+    z = res["seq"]["root_pos"][:, 2]
+    assert np.abs(z - truth["pelvis_height_ref"]).max() < PELVIS_TOL_M
+    assert res["stats"]["max_pelvis_height_error_m"] < PELVIS_TOL_M
+    assert truth["foot_contact"].all()
+
+
+def test_arm_swing_f(more_runs):
+    res = more_runs["f", 2.0]
+    _assert_newton_and_upright(res, KINEMATIC_TOL_FAST_ROTATION_FRAC_BW)
+    truth = res["truth"]
+    W = float(truth["body_mass"]) * 9.81
+    # the arms swing hard: the vertical ground force swings by more than ±5 % BW
+    fz = truth["ground_force"][:, 2]
+    assert fz.max() - W > 0.05 * W and W - fz.min() > 0.05 * W
+    # the shoulders reach close to ±60° fore-aft (about rest x, ahead of the arms-down turn)
+    from scipy.spatial.transform import Rotation
+
+    pose = res["seq"]["pose_body"].reshape(-1, 23, 3)
+    down = Rotation.from_rotvec([0.0, 0.0, sim.ARM_DOWN_RAD])
+    swing = np.degrees((Rotation.from_rotvec(pose[:, 15]) * down).as_rotvec()[:, 0])
+    assert swing.max() > 50.0 and swing.min() < -50.0
+
+
+def test_palm_held_box_g(more_runs):
+    res = more_runs["g", 2.0]
+    _assert_newton_and_upright(res)
+    truth, seq_arrays = res["truth"], res["seq"]
+    Wb = float(truth["obj_mass"]) * 9.81
+    assert abs(truth["object_force"][:, 2].mean() + Wb) < 0.1 * Wb
+    # the COM is 6 cm off the box frame's origin; the inertia is the box's, about that COM
+    box = sim.BOX_G
+    assert np.linalg.norm(seq_arrays["obj_com"]) == pytest.approx(0.06, abs=1e-12)
+    np.testing.assert_array_equal(seq_arrays["obj_com"], box.com_m)
+    np.testing.assert_array_equal(seq_arrays["obj_inertia"], box.inertia_kgm2)
+    seq = read_sequence(res["paths"]["seq"])
+    np.testing.assert_array_equal(seq.obj.com_m, box.com_m)
+    # explicit hand candidates: 4 per palm, coplanar, on the box's side faces in frame 0
+    import pinocchio as pin
+
+    from forcelabel.body import build_body
+    from forcelabel.kinematics import body_configurations
+
+    joints = seq_arrays["hand_contact_joint"]
+    assert joints.tolist() == [20] * 4 + [21] * 4
+    body = build_body(seq)
+    pts = body.hand_points
+    assert len(pts) == 8
+    data = body.model.createData()
+    pin.forwardKinematics(body.model, data, body_configurations(seq)[0])
+    R, p = seq_arrays["obj_rot"][0], seq_arrays["obj_trans"][0]
+    hx, hy, hz = box.half_size_m
+    for i in range(8):
+        M = data.oMi[int(pts.joint[i]) + 1]
+        u = R.T @ (M.translation + M.rotation @ pts.offset_m[i] - p)  # box frame
+        face = hx if pts.joint[i] == 20 else -hx  # left palm on the +x face
+        assert abs(u[0] - face) < 0.002
+        assert abs(u[1]) < hy and abs(u[2]) < hz
+
+
+def test_weighted_box_inertia_is_the_parallel_axis_sum():
+    box = sim.BOX_G
+    m_w, w = box.weight_kg, np.asarray(box.weight_pos_m)
+    c = box.com_m
+    np.testing.assert_allclose(c, m_w * w / box.mass_kg)
+    uniform = sim.BoxSpec(box.half_size_m, box.mass_kg - m_w)
+    # inertia about the box centre, two ways
+    about_centre = box.inertia_kgm2 + box.mass_kg * (c @ c * np.eye(3) - np.outer(c, c))
+    expected = uniform.inertia_kgm2 + m_w * (w @ w * np.eye(3) - np.outer(w, w))
+    np.testing.assert_allclose(about_centre, expected, atol=1e-12)
+    # the MuJoCo body carries it
+    sm = sim.build_sim_model(sim.nominal_body(), box)
+    np.testing.assert_allclose(sm.model.body_ipos[sm.box_body], c, atol=1e-12)
+    np.testing.assert_allclose(sm.model.body_inertia[sm.box_body], np.diag(box.inertia_kgm2))
+
+
+@pytest.mark.slow
+def test_tall_box_push_h(more_runs):
+    res = more_runs["h", sim.MIN_DURATION_S["h"]]
+    _assert_newton_and_upright(res)
+    truth, seq_arrays = res["truth"], res["seq"]
+    box = sim.BOX_H
+    # it slides forward (−y) and does not tip
+    y = seq_arrays["obj_trans"][:, 1]
+    assert y[0] - y[-1] > 0.12
+    tilt = np.degrees(np.arccos(np.clip(seq_arrays["obj_rot"][:, 2, 2], -1.0, 1.0)))
+    assert tilt.max() < 0.5
+    # the floor carries the box; kinetic friction μ N opposes the slides
+    N = box.mass_kg * 9.81
+    assert np.abs(truth["box_floor_force"][:, 2] - N).max() < 0.05 * N
+    assert truth["box_floor_force"][:, 1].max() == pytest.approx(box.floor_friction * N, rel=0.05)
+
+
+def test_seated_i(more_runs):
+    res = more_runs["i", 2.0]
+    _assert_newton_and_upright(res)
+    truth, seq_arrays = res["truth"], res["seq"]
+    W = float(truth["body_mass"]) * 9.81
+    # the seat carries most of the weight, the feet the rest; every seat sphere touches
+    seat_z = truth["seat_force"][:, 2]
+    assert np.all(seat_z > 0.7 * W)
+    assert np.all(truth["ground_force"][:, 2] > 0.05 * W)
+    assert abs((seat_z + truth["ground_force"][:, 2]).mean() - W) < 0.02 * W
+    assert truth["seat_contact"].all()
+    assert np.all(truth["seat_force_parts"][:, :, 2] > 0.0)
+    np.testing.assert_allclose(truth["seat_force_parts"].sum(axis=1), truth["seat_force"])
+    # ground_force is the feet only
+    np.testing.assert_allclose(truth["ground_force_feet"].sum(axis=1), truth["ground_force"])
+    # the leaning trunk moves load between the seat and the feet
+    assert np.ptp(truth["ground_force"][:, 2]) > 0.03 * W
+    # the seat mesh is in the file, its top under the buttock candidates
+    seq = read_sequence(res["paths"]["seq"])
+    top = seq_arrays["scene_verts"][:, 2].max()
+    assert top == pytest.approx(sim.seat_spec(sim.build_sim_model(sim.nominal_body())).top_z_m)
+    assert seq.scene is not None and seq.scene.verts_m is not None
+    import pinocchio as pin
+
+    from forcelabel.body import build_body
+    from forcelabel.kinematics import body_configurations
+
+    body = build_body(seq)
+    data = body.model.createData()
+    pts = body.scene_points
+    pin.forwardKinematics(body.model, data, body_configurations(seq)[0])
+    for name in sim.SEAT_PARTS:
+        i = pts.names.index(name)
+        M = data.oMi[int(pts.joint[i]) + 1]
+        assert (M.translation + M.rotation @ pts.offset_m[i])[2] == pytest.approx(top, abs=2e-3)
+        if "buttock" in name:  # the buttocks themselves rest on the seat (0.1 mm or so)
+            z = (M.translation + M.rotation @ pts.offset_m[i])[2]
+            assert z == pytest.approx(top, abs=5e-4)
+
+
+@pytest.mark.slow
+def test_seated_voxels_j_is_i_with_an_occupancy_grid(more_runs):
+    i, j = more_runs["i", 2.0], more_runs["j", 2.0]
+    for key in i["truth"]:
+        if key not in ("scenario", "description"):
+            np.testing.assert_array_equal(i["truth"][key], j["truth"][key])
+    s = j["seq"]
+    assert "scene_verts" not in s and s["scene_occupancy"].all()
+    top = s["scene_origin"][2] + s["scene_occupancy"].shape[2] * float(s["scene_voxel_size"])
+    assert top == pytest.approx(i["seq"]["scene_verts"][:, 2].max(), abs=1e-9)
+    seq = read_sequence(j["paths"]["seq"])
+    assert seq.scene.occupancy is not None

@@ -13,12 +13,15 @@ from forcelabel.contact_law import COEFFICIENTS, ContactLawConfig
 from forcelabel.label_store import array_shapes
 from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import WindowShape, window_nlp, window_starts
+from forcelabel.solve.nlp import frame_parameters, window_shape
 from pipelines.synthetic import random_smooth_motion, write_npz
 from tests.helpers import standing_files
 from tests.test_contact_geometry import standing_on_ground
 
 G = 9.81
 CFG = Config(solver=SolverConfig(window_frames=20, window_overlap=6))
+NLP_CFG = Config(solver=SolverConfig(method="nlp", window_frames=20, window_overlap=6))
+"""The windowed IPOPT NLP (``method = "nlp"``), for the tests of its own machinery."""
 
 
 @pytest.mark.parametrize(
@@ -81,7 +84,7 @@ def test_joint_coupling_follows_the_kinematic_tree(standing_labels):
     stages = prepare_stages(seq, CFG, None)
     names = list(stages.scene_in.names)
     data = _problem(stages, seq.num_frames)
-    coupling = np.array(data.window_shape(20).joint_coupling).reshape(len(names), len(names))
+    coupling = np.array(window_shape(data, 20).joint_coupling).reshape(len(names), len(names))
     leg = ("heel", "ball", "toe", "thigh")
     left = [i for i, n in enumerate(names) if n.startswith("left") and any(k in n for k in leg)]
     right = [i for i, n in enumerate(names) if n.startswith("right") and any(k in n for k in leg)]
@@ -170,10 +173,10 @@ def test_one_built_solver_serves_bodies_of_any_mass():
     from pipelines.synthetic import standing_motion
 
     arrays = standing_motion(20)
-    label_sequence(validate_sequence(arrays, "heavy"), CFG)
+    label_sequence(validate_sequence(arrays, "heavy"), NLP_CFG)
     before = build_window_solver.cache_info()
     arrays["body_mass"] = np.array(55.0)
-    light = label_sequence(validate_sequence(arrays, "light"), CFG)
+    light = label_sequence(validate_sequence(arrays, "light"), NLP_CFG)
     after = build_window_solver.cache_info()
     assert after.misses == before.misses and after.hits > before.hits
     total = light.arrays["lambda_s"].sum(axis=1)[:, 2]
@@ -188,13 +191,15 @@ def test_a_window_that_does_not_converge_is_solved_again_with_the_retry_options(
 
     seq = validate_sequence(standing_motion(20), "standing")
     capped = dict(SolverConfig().ipopt, max_iter=1)
-    solver = SolverConfig(window_frames=20, ipopt=capped, retry_ipopt={"max_iter": 200})
+    solver = SolverConfig(
+        method="nlp", window_frames=20, ipopt=capped, retry_ipopt={"max_iter": 200}
+    )
     labels = label_sequence(seq, Config(solver=solver))
     meta = labels.meta["solver"]
     assert meta["retried_windows"] == [0] and meta["converged"]
     total = labels.arrays["lambda_s"].sum(axis=1)[:, 2]
     np.testing.assert_allclose(total, float(seq.body_mass_kg) * G, rtol=1e-3)
-    without = SolverConfig(window_frames=20, ipopt=capped, retry_ipopt={})
+    without = SolverConfig(method="nlp", window_frames=20, ipopt=capped, retry_ipopt={})
     meta = label_sequence(seq, Config(solver=without)).meta["solver"]
     assert meta["retried_windows"] == [] and not meta["converged"]
 
@@ -207,33 +212,33 @@ def test_new_frames_start_consistent_with_the_law_and_the_residuals():
 
     seq, _, _ = standing_on_ground(20)
     data = _problem(prepare_stages(seq, CFG, None), seq.num_frames)
-    shape = data.window_shape(20)
-    built = build_window_solver(shape, json.dumps(CFG.to_dict(), sort_keys=True))
+    shape = window_shape(data, 20)
+    built = build_window_solver(shape, json.dumps(NLP_CFG.to_dict(), sort_keys=True))
     C, R, nvf = shape.num_points, shape.num_residuals, shape.num_vars_frame
     rng = np.random.default_rng(0)
     v = np.concatenate([rng.uniform(0.5, 1.5, (20, 4 * C)), rng.normal(0, 1, (20, nvf - 4 * C))], 1)
-    params = data.frame_parameters(0, 20)
+    params = frame_parameters(data, 0, 20)
     g = np.asarray(built.frame_constraints.map(20)(built.consistent(v, params).T, params))
     equalities = g[C:]  # after the normal forces' inequalities
     assert equalities.shape[0] == R
     np.testing.assert_allclose(equalities, 0.0, atol=1e-12)
 
 
-def test_points_out_of_reach_are_frozen_and_change_nothing(standing_labels, monkeypatch):
+def test_points_out_of_reach_are_frozen_and_change_nothing(monkeypatch):
     """Standing: the points off the ground (buttocks, backs, thighs, palms: ≥ 15 cm up, far
     beyond the gate's reach of d0 + 2.8 cm) are frozen at their lower bounds, and the forces
     and joint torques equal a solve with every point free to 2e-5 of body weight (N, and N·m
     per 1 m): IPOPT's tol (1e-6, scaled) fixes the feet's flat load split to ~1e-5 of it."""
     from forcelabel.solve import ProblemData
 
-    seq, _, labels = standing_labels
-    a = labels.arrays
+    seq, _, _ = standing_on_ground(40)
+    a = label_sequence(seq, NLP_CFG).arrays
     off = np.array(["heel" not in n and "ball" not in n and "toe" not in n for n in a["names_s"]])
     lower = np.array([1e-6 * CFG.solver.kappa_prior, 1e-6 * CFG.solver.delta_prior, 0.0, 0.0])
     np.testing.assert_allclose(a["A"][:, off], np.broadcast_to(lower, a["A"][:, off].shape))
     assert not np.allclose(a["A"][:, ~off], lower)
     monkeypatch.setattr(ProblemData, "out_of_reach", lambda self, *args: np.zeros(0, bool))
-    free = label_sequence(seq, CFG).arrays
+    free = label_sequence(seq, NLP_CFG).arrays
     assert not np.allclose(free["A"][:, off], lower)  # the points were free this time
     tol = 2e-5 * float(seq.body_mass_kg) * G
     np.testing.assert_allclose(free["lambda_s"], a["lambda_s"], atol=tol)

@@ -1,21 +1,71 @@
-"""The solver against a MuJoCo simulation with known forces (issue #4 targets), in CI.
+"""The solver against a MuJoCo simulation with known forces (issues #4, #13 targets), in CI.
 
 Scenario (a), squat and sway in double support, at 2 s (the shortest plan the simulation
 allows): simulated with our exact body, labelled by ``forcelabel``, compared with the truth.
+The table's helpers (scenario properties, targets, formatting) run without a simulation.
 """
 
 from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("mujoco")
+from pipelines.validate import (
+    SCENARIOS,
+    TARGETS,
+    format_table,
+    parse_perturbations,
+    torque_target,
+    verdict,
+)
 
-from pipelines.validate import TARGETS, run  # noqa: E402
+
+def test_scenario_table_and_targets():
+    assert SCENARIOS["c"].holding and SCENARIOS["d"].push and not SCENARIOS["e"].default
+    assert torque_target("a", "clean") == 0.3
+    assert torque_target("a", "jitter_hi") == 0.5
+    assert torque_target("d", "clean") == 0.6
+    assert parse_perturbations("all")[0] == "clean"
+    with pytest.raises(ValueError):
+        parse_perturbations("clean,nope")
+    figures = {
+        "ground_rmse_pct_bw": 1.0,
+        "ground_floor_pct_bw": 0.8,
+        "ground_excess_pct_bw": 0.2,
+        "hand_rmse_pct_obj": 9.0,
+        "hand_floor_pct_obj": 1.0,
+        "hand_excess_pct_obj": 8.0,
+        "torque_norm_ratio": 0.4,
+        "root_median_pct_bw": 0.1,
+        "adhesion_N": 0.0,
+        "foot_off_pct_bw": 0.0,
+        "squeeze_ratio": 0.5,
+        "converged": True,
+    }
+    assert verdict(figures, "c", "clean") == ["hand_excess_pct_obj", "torque_norm_ratio"]
+    assert verdict(figures, "d", "clean") == []  # a push: hand reported only, τ ≤ 0.6
+    table = format_table(
+        {
+            "d": {
+                "clean": {
+                    **figures,
+                    "ipopt": ["Solve_Succeeded"],
+                    "solve_s": 1.0,
+                    "missed": [],
+                    "passed": True,
+                }
+            }
+        }  # fmt: skip
+    )
+    assert "(9.00)" in table and "PASS" in table
 
 
 @pytest.mark.slow
 def test_squat_and_sway_meets_the_targets():
-    figures = run("a", duration_s=2.0)["a"]
+    pytest.importorskip("mujoco")
+    from pipelines.validate import run
+
+    figures = run("a", duration_s=2.0, perturbations=["clean"])["a"]["clean"]
+    assert figures["passed"], figures["missed"]
     for key, limit in TARGETS.items():
         if key in figures:
             assert figures[key] <= limit, (key, figures[key])
@@ -28,10 +78,11 @@ def test_squat_and_sway_meets_the_targets():
 @pytest.mark.slow
 def test_box_lift_meets_the_targets():
     """Scenario (c), a 4 kg box lifted with hands welded to it, 2 s: the hand–object force
-    against the truth, the object's own equations, and every window converged."""
-    figures = run("c", duration_s=2.0)["c"]
-    for key, limit in TARGETS.items():
-        if key in figures:
-            assert figures[key] <= limit, (key, figures[key])
-    assert "hand_rmse_pct_obj" in figures
+    against the truth, the object's own equations, no squeeze, and every window converged."""
+    pytest.importorskip("mujoco")
+    from pipelines.validate import run
+
+    figures = run("c", duration_s=2.0, perturbations=["clean"])["c"]["clean"]
+    assert figures["passed"], figures["missed"]
+    assert "hand_rmse_pct_obj" in figures and "squeeze_ratio" in figures
     assert set(figures["ipopt"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}

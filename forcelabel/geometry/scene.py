@@ -51,20 +51,38 @@ class Scene:
     def from_sequence(cls, seq: Sequence, ground_offset_m: float = 0.0) -> Scene:
         """The scene of a :class:`forcelabel.sequence.Sequence` (its ``StaticScene``).
 
-        In this order: the ground plane at ``ground_z_m + ground_offset_m`` (none when
-        ``ground_z_m`` is ``None``), the scene mesh ``verts_m``/``faces`` (shared through
-        :meth:`TriangleMesh.cached`), the voxel grid ``occupancy``/``origin_m``/``voxel_size_m``.
+        In this order: the ground plane at ``ground_z_m`` (none when it is ``None``), the scene
+        mesh ``verts_m``/``faces`` (shared through :meth:`TriangleMesh.cached`), the voxel grid
+        ``occupancy``/``origin_m``/``voxel_size_m``.
+
+        ``ground_offset_m`` (m, up > 0; the ground calibration of
+        :func:`forcelabel.labeling.prepare_stages`) moves the **whole** static scene up by that
+        much: the plane, every mesh vertex and the grid's origin. The offset is an error of the
+        capture's height, not of the floor, so the furniture moves with the floor (a seat
+        stays under the buttocks of a capture that floats or sinks by a few mm).
+
+        Beyond the grid (:class:`VoxelGrid`'s ``outside``) its boundary cells are extruded
+        (``"nearest"``: a room scan whose floor and walls continue), except for a grid with no
+        free cell: that can only be a solid block voxelised tight (a piece of furniture), with
+        free space around it (``"free"``); extruded, it would make the whole world solid, with
+        no surface anywhere.
         """
         st = seq.scene
+        dz = float(ground_offset_m)
+        up = np.array([0.0, 0.0, dz])
         surfaces: list[Surface] = []
         if st.ground_z_m is not None:
-            surfaces.append(GroundPlane(st.ground_z_m + ground_offset_m))
+            surfaces.append(GroundPlane(st.ground_z_m + dz))
         if st.verts_m is not None and st.faces is not None:
-            surfaces.append(TriangleMesh.cached(st.verts_m, st.faces))
+            verts = np.asarray(st.verts_m, dtype=np.float64)
+            surfaces.append(TriangleMesh.cached(verts + up if dz else verts, st.faces))
         if st.occupancy is not None:
             from forcelabel.geometry.voxels import VoxelGrid
 
-            surfaces.append(VoxelGrid(st.occupancy, st.origin_m, st.voxel_size_m))
+            occ = np.asarray(st.occupancy) != 0
+            outside = "free" if occ.all() else "nearest"
+            origin = np.asarray(st.origin_m, dtype=np.float64) + up
+            surfaces.append(VoxelGrid(occ, origin, st.voxel_size_m, outside=outside))
         return cls(surfaces)
 
     def query(self, points_W: np.ndarray) -> SurfaceQuery:

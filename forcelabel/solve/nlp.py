@@ -1,4 +1,6 @@
-"""The per-sequence force solve: contact coefficients that make the recorded motion physical.
+"""The window NLP: the contact coefficients solved by IPOPT with the law substituted
+(``[solver] method = "nlp"``; the default is the force-first solve of
+:mod:`forcelabel.solve.force_stage`).
 
 Per frame t, unknowns: the coefficients ``(κ, δ, ρ, μ)`` of every candidate point (human–scene
 ``A_t``, hand–object ``B_t``), whose forces ``λ_t`` the contact law gives
@@ -62,11 +64,8 @@ import numpy as np
 
 from forcelabel.config import Config, SolverConfig
 from forcelabel.contact_law import COEFFICIENTS, CONTACT_GROUPS, contact_force_function
-
-GEOMETRY_WIDTH = 12
-"""Law inputs per point and frame: p_rel (3), normal (3), v_rel (3), friction source (3)."""
-ADHESION_LIMIT_N = 1.0
-"""The most a contact may pull a body point towards the surface, N."""
+from forcelabel.solve.problem import ADHESION_LIMIT_N, GEOMETRY_WIDTH, ProblemData
+from forcelabel.solve.result import SUCCESS, SolveResult
 
 
 @dataclass(frozen=True)
@@ -106,79 +105,34 @@ class WindowShape:
         return 4 * self.num_points + self.num_residuals
 
 
-@dataclass(frozen=True)
-class ProblemData:
-    """Every per-frame number a window needs, for the whole sequence (T frames, C points).
+def window_shape(data: ProblemData, num_frames: int) -> WindowShape:
+    """The shape of a window of ``num_frames`` frames of ``data``."""
+    return WindowShape(
+        num_frames,
+        data.num_scene,
+        data.num_hand,
+        data.has_object,
+        data.num_obj_scene,
+        data.joint_coupling,
+    )
 
-    Attributes
-    ----------
-    geometry : (T, C, 12) law inputs of every point (groups as in :class:`WindowShape`).
-    lever_root_m : (T, H, 3) m, ``p_c − p_pelvis`` of the H human points, world.
-    joint_map : (T, H, 3, 69) joint columns of their label-layout point Jacobians.
-    tau_id : (T, 75) label-layout ``M q̈ + C + G`` of the body.
-    obj_wrench : (T, 6) (torque about o, force) the object's motion needs, world (zeros if none).
-    lever_obj_m : (T, Co + Cos, 3) m, from the object origin o to where each hand and
-        object–scene force acts on the object, world.
-    weight_N : body weight m g. obj_weight_N : object weight (1 if none).
-    """
 
-    geometry: np.ndarray
-    lever_root_m: np.ndarray
-    joint_map: np.ndarray
-    tau_id: np.ndarray
-    obj_wrench: np.ndarray
-    lever_obj_m: np.ndarray
-    weight_N: float
-    obj_weight_N: float
-    num_scene: int
-    num_hand: int
-    has_object: bool
-    num_obj_scene: int = 0
-
-    @property
-    def num_frames(self) -> int:
-        return self.tau_id.shape[0]
-
-    @cached_property
-    def joint_coupling(self) -> tuple[bool, ...]:
-        """Row-major (H, H): whether two human points move a common joint in any frame."""
-        moves = np.any(self.joint_map != 0, axis=(0, 2))  # (H, 69): point moves joint column
-        coupling = (moves.astype(int) @ moves.T.astype(int)) > 0
-        return tuple(bool(c) for c in coupling.ravel())
-
-    def out_of_reach(self, start: int, stop: int, law) -> np.ndarray:
-        """(C,) whether each point is beyond the law's reach (its distance gate < 1e-6,
-        :meth:`ContactLawConfig.reach_m`) in every frame of [start, stop): it makes no force."""
-        geo = self.geometry[start:stop]
-        distance = law.gate_distance_m(geo[..., 0:3], geo[..., 3:6])
-        return np.all(distance > law.reach_m(), axis=0)
-
-    def window_shape(self, num_frames: int) -> WindowShape:
-        return WindowShape(
-            num_frames,
-            self.num_scene,
-            self.num_hand,
-            self.has_object,
-            self.num_obj_scene,
-            self.joint_coupling,
-        )
-
-    def frame_parameters(self, start: int, stop: int) -> np.ndarray:
-        """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_sizes)."""
-        n = stop - start
-        G = self.joint_map[start:stop].reshape(n, -1, 69)  # (n, 3C, 69): τ_joint = b − Gᵀ-sum
-        rows, cols_q = _joint_sparsity(self.window_shape(n)).get_triplet()
-        cols = [
-            self.geometry[start:stop].reshape(n, -1),
-            self.lever_root_m[start:stop].reshape(n, -1),
-            np.einsum("tai,tbi->tab", G, G)[:, rows, cols_q],  # Q = G Gᵀ, m², its pattern
-            np.einsum("tai,ti->ta", G, self.tau_id[start:stop, :69]) / self.weight_N,  # m
-            self.tau_id[start:stop],
-            self.obj_wrench[start:stop],
-            self.lever_obj_m[start:stop].reshape(n, -1),
-            np.tile([self.weight_N, self.obj_weight_N], (n, 1)),
-        ]
-        return np.concatenate(cols, axis=1).T
+def frame_parameters(data: ProblemData, start: int, stop: int) -> np.ndarray:
+    """(P, stop − start) parameter columns of frames [start, stop) (layout: _param_sizes)."""
+    n = stop - start
+    G = data.joint_map[start:stop].reshape(n, -1, 69)  # (n, 3C, 69): τ_joint = b − Gᵀ-sum
+    rows, cols_q = _joint_sparsity(window_shape(data, n)).get_triplet()
+    cols = [
+        data.geometry[start:stop].reshape(n, -1),
+        data.lever_root_m[start:stop].reshape(n, -1),
+        np.einsum("tai,tbi->tab", G, G)[:, rows, cols_q],  # Q = G Gᵀ, m², its pattern
+        np.einsum("tai,ti->ta", G, data.tau_id[start:stop, :69]) / data.weight_N,  # m
+        data.tau_id[start:stop],
+        data.obj_wrench[start:stop],
+        data.lever_obj_m[start:stop].reshape(n, -1),
+        np.tile([data.weight_N, data.obj_weight_N], (n, 1)),
+    ]
+    return np.concatenate(cols, axis=1).T
 
 
 @lru_cache(maxsize=32)
@@ -255,7 +209,8 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     cost = (
         s.w_root_torque * ca.sumsqr(r[0:3])
         + s.w_root_force * ca.sumsqr(r[3:6])
-        + s.w_object * ca.sumsqr(r[6:])
+        + s.w_object_torque * ca.sumsqr(r[6:9])
+        + s.w_object * ca.sumsqr(r[9:])
         + s.w_prior * ca.sumsqr(x - ca.repmat(ca.DM(s.prior_target), C, 1))
     )
     if s.w_joint_torque > 0:
@@ -413,8 +368,8 @@ def build_window_solver(shape: WindowShape, cfg_json: str) -> WindowSolver:
     solver = ca.nlpsol("force_window", "ipopt", nlp, opts)
     s = cfg.solver
     free = np.full(shape.num_residuals, np.inf)
-    lo_v = np.concatenate([np.tile([1e-6, 1e-6, 0.0, 0.0], C), -free])
-    hi_v = np.concatenate([np.tile([50.0, 50.0, 50.0, s.mu_max / s.mu_prior], C), free])
+    lo_v = np.concatenate([np.tile(s.coefficient_min, C), -free])
+    hi_v = np.concatenate([np.tile([*s.coefficient_max, s.mu_max / s.mu_prior], C), free])
     lbg_f = np.concatenate([np.full(C, -ADHESION_LIMIT_N), np.zeros(shape.num_residuals)])
     ubg_f = np.concatenate([np.full(C, np.inf), np.zeros(shape.num_residuals)])
     return WindowSolver(
@@ -440,28 +395,6 @@ def window_starts(num_frames: int, window: int, overlap: int) -> list[int]:
     return starts
 
 
-@dataclass
-class SolveResult:
-    """The solved coefficients of one sequence, and how the solve went.
-
-    Attributes
-    ----------
-    coeff : (T, C, 4) ``(κ, δ, ρ, μ)`` of every point (groups as in :class:`WindowShape`);
-        the forces are the law's at these coefficients (:func:`forcelabel.contact_law.evaluate`).
-    status : IPOPT ``return_status`` per window (the retry's when it succeeded).
-    iterations : per window, a retry's included. retried : windows solved a second time.
-    converged : every window succeeded. wall_s : solve time (s). build_s : solver build (s).
-    """
-
-    coeff: np.ndarray
-    status: list[str] = field(default_factory=list)
-    iterations: list[int] = field(default_factory=list)
-    converged: bool = True
-    wall_s: float = 0.0
-    build_s: float = 0.0
-    retried: list[int] = field(default_factory=list)
-
-
 def _retry_config_json(cfg: Config) -> str:
     """The configuration of the retry solver: ``ipopt`` updated by ``retry_ipopt``."""
     values = cfg.to_dict()
@@ -469,14 +402,11 @@ def _retry_config_json(cfg: Config) -> str:
     return json.dumps(values, sort_keys=True)
 
 
-SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-
-
-def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
+def solve_nlp(data: ProblemData, cfg: Config) -> SolveResult:
     """Solve every window of a sequence and stitch the result (see the module docstring)."""
     T = data.num_frames
     W = min(cfg.solver.window_frames, T)
-    shape = data.window_shape(W)
+    shape = window_shape(data, W)
     C = shape.num_points
     built = build_window_solver(shape, json.dumps(cfg.to_dict(), sort_keys=True))
     nvf = shape.num_vars_frame
@@ -493,7 +423,7 @@ def solve_coefficients(data: ProblemData, cfg: Config) -> SolveResult:
         # frame (motion is continuous), the very first window from first_start × the priors.
         last = solution[s0 - 1 + int(have[s0 : s0 + W].sum())] if k > 0 else start_frame
         x0 = np.where(have[frames, None], solution[frames], last[None, :])
-        params = data.frame_parameters(s0, s0 + W)
+        params = frame_parameters(data, s0, s0 + W)
         new = ~have[frames]
         x0[new] = built.consistent(x0[new], params[:, new])
         # Points out of reach in the whole window make no force: their coefficients stay at

@@ -1,0 +1,309 @@
+"""The force-first solve: per frame, one convex QP over exactly the forces the law can make.
+
+At a frame's fixed geometry the contact law is linear (:func:`forcelabel.contact_law.
+linear_form_function`): point c's force on the human is ``λ_c = B_c z_c`` with
+``z_c = (κ, δ, ρ, m)``, ``m = μ ‖k‖`` (InterPhys) or ``μ`` (PhysPT), and its normal scalar is
+``k_c = s_c · (κ, δ)``. So the set of forces the law can make, with the coefficients in their
+bounds, is a polyhedron, and the force distribution over it is a convex QP per frame in the
+scaled coefficients ``x = z / scale``:
+
+    min  w_rf ‖r_root,force / W‖² + w_rt ‖r_root,torque / (W·1 m)‖² + w_obj ‖r_obj / W_obj‖²
+         + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − x̄‖²
+    s.t. lower ≤ x ≤ upper,   k_c ≥ m_c / μ_max  (μ ≤ μ_max, hence k ≥ 0: no pull)
+
+with the residuals of :meth:`forcelabel.solve.problem.ProblemData.residual_maps`, the same
+weights as the NLP (:class:`forcelabel.config.SolverConfig`). Minimum joint effort settles
+what the root and object equations leave free (a squeeze between the hands, the split between
+the feet); the coefficient prior is the law's own distance dependence (a point near the end
+of the gate needs a stiffer spring for the same force, so it is loaded last). The
+coefficients then follow from ``z`` exactly (``μ = m / ‖k‖``), and the law evaluated at them
+(:func:`forcelabel.contact_law.evaluate`) gives back the QP's forces.
+
+Columns of ``B`` below :data:`ACTIVE_FORCE_N` (a point beyond the gate, a damper with no
+normal speed, kinetic friction of a point that sticks) make no force: they stay at their
+lower bound and leave the QP, which is padded to a fixed size so that one built solver serves
+every frame. Points that make no force take the canonical coefficients (the lower bounds).
+
+Solver: DAQP (a dual active-set QP solver shipped with CasADi) through ``conic``, called
+frame by frame through a CasADi function buffer (numpy memory passed without conversion).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from forcelabel.config import Config
+from forcelabel.contact_law import kinetic_scales_with_normal
+from forcelabel.solve.problem import ProblemData
+from forcelabel.solve.result import SolveResult
+
+ACTIVE_FORCE_N = 1e-4
+"""A coefficient whose largest force per unit (scaled) value is below this, N, makes no force
+in that frame and is fixed at its lower bound."""
+SLIDING_FRACTION = 0.5
+"""Kinetic friction is a variable only where the law's kinetic direction factor
+``(1 − h_s) ‖ṗ̃∥‖ / ‖ṗ̃∥‖_ε`` is at least this: where the point slides (for hand contacts,
+whose kinetic friction fades out below ``v0``). Below it the factor is the sigmoid's tail, and
+a tiny kinetic direction of capture noise could only make a force with a huge normal force
+behind it (measured: a 6 kg box between flat palms labelled with a 23× squeeze)."""
+PAD_TO = 8
+"""The QP's variable count is rounded up to a multiple of this (fewer solver builds)."""
+
+
+def coefficient_scales(cfg: Config) -> np.ndarray:
+    """(4,) the unit of each QP variable ``x``: ``z = scale · x`` for ``(κ, δ, ρ, m)``: the
+    priors, and for ``m = μ ‖k‖`` (N) ``μ_prior · κ_prior · d0``."""
+    s = cfg.solver
+    m = s.mu_prior * (s.kappa_prior * cfg.contact_law.d0_m if kinetic_scales_with_normal(
+        cfg.contact_law) else 1.0)
+    return np.array([s.kappa_prior, s.delta_prior, s.rho_prior, m])
+
+
+def _bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """(4,) lower and upper bounds of ``x`` (``m``'s upper bound is the constraint row, or μ's
+    bound for PhysPT)."""
+    s = cfg.solver
+    lower = np.asarray(s.coefficient_min, dtype=float)
+    upper = np.array([*s.coefficient_max, np.inf])
+    if not kinetic_scales_with_normal(cfg.contact_law):
+        upper[3] = s.mu_max / s.mu_prior
+    return lower, upper
+
+
+@lru_cache(maxsize=16)
+def _qp_solver(num_vars: int, num_rows: int, solver: str, options_json: str) -> ca.Function:
+    """A dense QP solver of ``num_vars`` variables and ``num_rows`` constraint rows."""
+    return ca.conic(
+        "force_stage",
+        solver,
+        {"h": ca.Sparsity.dense(num_vars, num_vars), "a": ca.Sparsity.dense(num_rows, num_vars)},
+        {"error_on_fail": False, **json.loads(options_json)},
+    )
+
+
+def _weighted_rows(data: ProblemData, cfg: Config):
+    """Per frame, the residual rows as ``(maps (T, C, R, 3), targets (T, R))`` already
+    weighted: ``√w · (target − Σ_c maps[c] λ_c)`` are the weighted residuals."""
+    s = cfg.solver
+    W, Wo = data.weight_N, data.obj_weight_N
+    root, obj, joints = data.residual_maps()
+    w_root = np.sqrt(np.r_[np.full(3, s.w_root_torque), np.full(3, s.w_root_force)]) / W
+    w_joint = np.sqrt(s.w_joint_torque) / W
+    maps = [root * w_root[:, None], joints * w_joint]
+    targets = [data.tau_id[:, 69:75] * w_root, data.tau_id[:, :69] * w_joint]
+    if data.has_object:
+        w_obj = np.sqrt(np.r_[np.full(3, s.w_object_torque), np.full(3, s.w_object)]) / Wo
+        maps.append(obj * w_obj[:, None])
+        targets.append(data.obj_wrench * w_obj)
+    return np.concatenate(maps, axis=2), np.concatenate(targets, axis=1)
+
+
+@dataclass(frozen=True)
+class StageVariables:
+    """The QP's variables per point, ``v = (y, ρ', m')`` above the coefficients' lower bounds.
+
+    κ and δ both push along the normal, so they are one variable: ``y``, the normal scalar
+    ``k`` above its base in units of ``e = ‖(κ_prior a⁺, δ_prior b⁺)‖`` (``k = a κ + b δ``,
+    ``(a, b)`` the law's spring row), split between them in the proportion that costs the
+    prior least (``κ / κ_prior : δ / δ_prior = κ_prior a⁺ : δ_prior b⁺``), so that the prior
+    term is ``y²`` and no direction of the QP is left to the prior alone. ``ρ' = ρ / ρ_prior``,
+    ``m' = m / scale_m`` (:func:`coefficient_scales`).
+
+    Attributes
+    ----------
+    columns : (T, C, 3, 3) force on the human (world, N) per unit of ``(y, ρ', m')``.
+    base_force : (T, C, 3) N, the force at the lower bounds (all variables 0).
+    normal_unit : (T, C) ``e``, N of ``k`` per unit of ``y``. base_k : (T, C) N.
+    split : (T, C, 2) ``(κ / κ_prior, δ / δ_prior)`` per unit of ``y``.
+    upper : (T, C, 3) upper bounds of ``v``.
+    """
+
+    columns: np.ndarray
+    base_force: np.ndarray
+    normal_unit: np.ndarray
+    base_k: np.ndarray
+    split: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def build(cls, forms, cfg: Config) -> StageVariables:
+        s = cfg.solver
+        scale = coefficient_scales(cfg)
+        lower, upper = _bounds(cfg)
+        base = lower * scale
+        reach = np.maximum(forms.spring_row, 0.0) * scale[:2]  # (T, C, 2): κ_prior a⁺, δ_prior b⁺
+        unit = np.linalg.norm(reach, axis=2)
+        split = np.divide(reach, unit[..., None], out=np.zeros_like(reach), where=unit[..., None] > 0)
+        basis = forms.gated_basis
+        normal = np.einsum("tcij,tcj->tci", basis[..., :2] * scale[:2], split)
+        columns = np.stack([normal, basis[..., 2] * scale[2], basis[..., 3] * scale[3]], axis=3)
+        room = np.where(split > 0, (upper[:2] - lower[:2]) / np.maximum(split, 1e-300), np.inf)
+        y_max = np.where(np.isfinite(room.min(axis=2)), room.min(axis=2), 0.0)
+        bounds = np.stack(
+            [y_max, np.broadcast_to(upper[2] - lower[2], y_max.shape),
+             np.broadcast_to(upper[3] - lower[3], y_max.shape)], axis=2
+        )  # fmt: skip
+        return cls(
+            columns,
+            np.einsum("tcij,j->tci", basis, base),
+            unit,
+            np.einsum("tci,i->tc", forms.spring_row, base[:2]),
+            split,
+            bounds,
+        )
+
+    def coefficients(self, v: np.ndarray, cfg: Config) -> np.ndarray:
+        """``(κ, δ, ρ, μ)`` (T, C, 4) at ``v`` (T, C, 3): ``μ = m / ‖k‖`` (the law's
+        regularised norm) for InterPhys, ``μ = m`` for PhysPT."""
+        scale = coefficient_scales(cfg)
+        lower, _ = _bounds(cfg)
+        coeff = np.zeros(v.shape[:2] + (4,))
+        coeff[..., :2] = (lower[:2] + v[..., :1] * self.split) * scale[:2]
+        coeff[..., 2:] = (lower[2:] + v[..., 1:]) * scale[2:]
+        if kinetic_scales_with_normal(cfg.contact_law):
+            k = self.base_k + self.normal_unit * v[..., 0]
+            coeff[..., 3] /= np.sqrt(k**2 + cfg.contact_law.eps**2)
+        return coeff
+
+    def forces(self, v: np.ndarray) -> np.ndarray:
+        """(T, C, 3) N, the forces at ``v`` (T, C, 3)."""
+        return self.base_force + np.einsum("tcij,tcj->tci", self.columns, v)
+
+
+def _grip_rows(data: ProblemData, var: StageVariables, forms, limit_N: float):
+    """Rows (T, 2, 3C) and limits (T, 2): each hand's summed normal force ≤ ``limit_N``
+    (the normal force of point c is ``gate · k``)."""
+    T, C = data.num_frames, data.num_points
+    rows = np.zeros((T, 2, C, 3))
+    limit = np.full((T, 2), float(limit_N))
+    if data.hand_side is not None:
+        for side in (0, 1):
+            points = data.num_scene + np.flatnonzero(np.asarray(data.hand_side) == side)
+            rows[:, side, points, 0] = forms.gate[:, points] * var.normal_unit[:, points]
+            limit[:, side] -= (forms.gate[:, points] * var.base_k[:, points]).sum(axis=1)
+    return rows.reshape(T, 2, 3 * C), limit
+
+
+def solve_forces(data: ProblemData, cfg: Config) -> SolveResult:
+    """Solve every frame's force QP (see the module docstring)."""
+    start_time = time.perf_counter()
+    s = cfg.solver
+    T, C = data.num_frames, data.num_points
+    forms = data.linear_forms(cfg.contact_law)
+    var = StageVariables.build(forms, cfg)
+    maps, targets = _weighted_rows(data, cfg)
+    R = np.matmul(maps, var.columns).transpose(0, 2, 1, 3).reshape(T, maps.shape[2], 3 * C)
+    targets = targets - np.einsum("tcri,tci->tr", maps, var.base_force)
+    upper = var.upper.reshape(T, 3 * C)
+    active = (np.abs(var.columns).max(axis=2) > ACTIVE_FORCE_N) & (var.upper > 0)
+    sliding = np.linalg.norm(var.columns[..., 2], axis=2) >= SLIDING_FRACTION * forms.gate
+    active[..., 2] &= sliding
+    active = active.reshape(T, 3 * C)
+    # rows, one per point: k ≥ m / μ_max (InterPhys), k ≥ 0 (PhysPT), in v
+    rows = np.zeros((T, C, C, 3))
+    index = np.arange(C)
+    rows[:, index, index, 0] = var.normal_unit
+    if kinetic_scales_with_normal(cfg.contact_law):
+        rows[:, index, index, 2] = -coefficient_scales(cfg)[3] / s.mu_max if s.mu_max > 0 else 0
+    rows = rows.reshape(T, C, 3 * C)
+    has_row = active.reshape(T, C, 3)[..., (0, 2)].any(axis=2)  # (T, C)
+    grip_rows, grip_limit = _grip_rows(data, var, forms, s.max_grip_bw * data.weight_N)
+    rows = np.concatenate([rows, grip_rows], axis=1)
+    num_rows = rows.shape[1]
+    prior = s.w_prior
+    width = max(1, int(active.sum(axis=1).max()))
+    width = PAD_TO * -(-width // PAD_TO)
+    build_start = time.perf_counter()
+    qp = _qp_solver(width, num_rows, s.qp_solver, json.dumps(s.qp_options, sort_keys=True))
+    build_s = time.perf_counter() - build_start
+    buffer, evaluate = qp.buffer()
+    H = np.zeros((width, width))
+    g = np.zeros(width)
+    A = np.zeros((width, num_rows))  # column-major (rows, width): CasADi's layout
+    lba, uba = np.zeros(num_rows), np.full(num_rows, np.inf)
+    lbx, ubx = np.zeros(width), np.zeros(width)
+    x_out, cost, lam_a, lam_x = np.zeros(width), np.zeros(1), np.zeros(num_rows), np.zeros(width)
+    zeros_w, zeros_c = np.zeros(width), np.zeros(num_rows)
+    for i, array in enumerate((H, g, A, lba, uba, lbx, ubx, zeros_w, zeros_w, zeros_c)):
+        buffer.set_arg(i, memoryview(array))
+    for i, array in enumerate((x_out, cost, lam_a, lam_x)):
+        buffer.set_res(i, memoryview(array))
+    V = np.zeros((T, 3 * C))
+    diagonal = np.arange(width)
+    failed = []
+    for t in range(T):
+        cols = np.flatnonzero(active[t])
+        n = cols.size
+        Rt = R[t][:, cols]
+        H[:] = 0.0
+        H[:n, :n] = 2.0 * (Rt.T @ Rt)
+        H[diagonal[:n], diagonal[:n]] += 2.0 * prior
+        H[diagonal[n:], diagonal[n:]] = 1.0
+        g[:] = 0.0
+        g[:n] = -2.0 * (Rt.T @ targets[t])
+        A[:] = 0.0
+        A[:n] = rows[t][:, cols].T
+        lba[:C] = np.where(has_row[t], -var.base_k[t], -np.inf)
+        lba[C:] = -np.inf
+        uba[C:] = grip_limit[t]
+        lbx[:] = -np.inf
+        ubx[:] = np.inf
+        lbx[:n], ubx[:n] = 0.0, upper[t, cols]
+        evaluate()
+        if not _kkt_holds(H, g, A.T, lba, uba, lbx, ubx, x_out, lam_a, lam_x):
+            failed.append(t)
+        V[t, cols] = np.clip(x_out[:n], 0.0, upper[t, cols])
+    V = V.reshape(T, C, 3)
+    coeff = var.coefficients(V, cfg)
+    force = var.forces(V)
+    idle = np.linalg.norm(force, axis=2) < ACTIVE_FORCE_N
+    coeff[idle] = _bounds(cfg)[0] * coefficient_scales(cfg)  # canonical: no force
+    return SolveResult(
+        coeff,
+        status=["Solve_Succeeded" if not failed else f"QP_Failed in {len(failed)} frame(s)"],
+        iterations=[T],
+        converged=not failed,
+        wall_s=time.perf_counter() - start_time,
+        build_s=build_s,
+        method="force_first",
+        forces_N=force,
+        failed_frames=failed,
+    )
+
+
+KKT_TOLERANCE = 1e-6
+"""Relative tolerance of the stationarity in :func:`_kkt_holds` (of the gradient's scale)."""
+FEASIBILITY_TOLERANCE = 1e-3
+"""How far a QP solution may break a bound, in units of the scaled coefficients (1e-3 × a
+prior: at most about 0.1 N of force; the solution is then clipped to its bounds), or a row,
+in N of the normal scalar ``k`` (:data:`ROW_TOLERANCE_N`). DAQP's default tolerances leave up
+to 2e-4 and 0.03 N on the simulations; tightening them (``primal_tol`` 1e-9, ``zero_tol``
+1e-14) made it fail on the box lift."""
+ROW_TOLERANCE_N = 0.1
+"""How far a QP solution may break a row ``k − m / μ_max ≥ 0``, N."""
+
+
+def _kkt_holds(H, g, A, lba, uba, lbx, ubx, x, lam_a, lam_x) -> bool:
+    """Whether ``x`` with multipliers ``lam_a``, ``lam_x`` (CasADi's signs: the Lagrangian's
+    gradient is ``H x + g + Aᵀ lam_a + lam_x``) solves ``min ½xᵀHx + gᵀx, lba ≤ A x ≤ uba,
+    lbx ≤ x ≤ ubx``: finite, feasible, stationary, and with multipliers of the right sign."""
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_a))):
+        return False
+    tol = KKT_TOLERANCE * (1.0 + np.abs(g).max() + np.abs(H @ x).max())
+    ax = A @ x
+    feasible = (
+        np.all(ax >= lba - ROW_TOLERANCE_N)
+        and np.all(ax <= uba + ROW_TOLERANCE_N)
+        and np.all(x >= lbx - FEASIBILITY_TOLERANCE)
+        and np.all(x <= ubx + FEASIBILITY_TOLERANCE)
+    )
+    stationary = np.abs(H @ x + g + A.T @ lam_a + lam_x).max() <= tol
+    at_lower = np.abs(ax - lba) <= np.abs(ax - uba)
+    signs = np.where(at_lower, lam_a <= tol, lam_a >= -tol)  # lower rows push up: λ ≤ 0
+    return bool(feasible and stationary and np.all(signs))

@@ -1,0 +1,166 @@
+"""What a force solve is given: every per-frame number of one sequence, and the linear maps
+from contact forces to the residuals that both solve methods and the labels use.
+
+Points come in three groups, in this order (:data:`forcelabel.contact_law.CONTACT_GROUPS`):
+human–scene (``num_scene``), hand–object (``num_hand``) and object–scene (``num_obj_scene``:
+fixed on the object, touching the static scene). The first two act on the human (H points),
+the last two on the object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from forcelabel.contact_law import CONTACT_GROUPS, ContactLawConfig, linear_form_function
+
+GEOMETRY_WIDTH = 12
+"""Law inputs per point and frame: p_rel (3), normal (3), v_rel (3), friction source (3)."""
+ADHESION_LIMIT_N = 1.0
+"""The most a contact may pull a body point towards the surface, N (the NLP's bound; the
+force stage allows no pull at all)."""
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) cross-product matrices: ``skew(a) @ b == a × b``."""
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack(
+        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
+    )
+
+
+def wrench_map(lever_m: np.ndarray) -> np.ndarray:
+    """(..., 6, 3) the wrench ``(torque, force)`` of a force at lever ``lever_m`` (..., 3) m:
+    ``[[lever]×; I]`` (N·m and N per N)."""
+    eye = np.broadcast_to(np.eye(3), lever_m.shape[:-1] + (3, 3))
+    return np.concatenate([skew(lever_m), eye], axis=-2)
+
+
+@dataclass(frozen=True)
+class LinearForms:
+    """The contact law at each point's fixed geometry (T frames, C points), where it is
+    linear (:func:`forcelabel.contact_law.linear_form_function`).
+
+    Attributes
+    ----------
+    gated_basis : (T, C, 3, 4) force on the human (world, N) per unit of ``(κ, δ, ρ, m)``.
+    spring_row : (T, C, 2) the normal scalar ``k`` (N) per unit of ``(κ, δ)``: m, m/s.
+    gate : (T, C) the law's distance gates.
+    """
+
+    gated_basis: np.ndarray
+    spring_row: np.ndarray
+    gate: np.ndarray
+
+
+@dataclass(frozen=True)
+class ProblemData:
+    """Every per-frame number a solve needs, for the whole sequence (T frames, C points).
+
+    Attributes
+    ----------
+    geometry : (T, C, 12) law inputs of every point (groups as in the module docstring).
+    lever_root_m : (T, H, 3) m, ``p_c − p_pelvis`` of the H human points, world.
+    joint_map : (T, H, 3, 69) joint columns of their label-layout point Jacobians.
+    tau_id : (T, 75) label-layout ``M q̈ + C + G`` of the body.
+    obj_wrench : (T, 6) (torque about o, force) the object's motion needs, world (zeros if none).
+    lever_obj_m : (T, Co + Cos, 3) m, from the object origin o to where each hand and
+        object–scene force acts on the object, world.
+    weight_N : body weight m g. obj_weight_N : object weight (1 if none).
+    hand_side : (Co,) int, which hand each hand–object point belongs to: 0 left, 1 right,
+        −1 neither (None: no hand points).
+    """
+
+    geometry: np.ndarray
+    lever_root_m: np.ndarray
+    joint_map: np.ndarray
+    tau_id: np.ndarray
+    obj_wrench: np.ndarray
+    lever_obj_m: np.ndarray
+    weight_N: float
+    obj_weight_N: float
+    num_scene: int
+    num_hand: int
+    has_object: bool
+    num_obj_scene: int = 0
+    hand_side: np.ndarray | None = None
+
+    @property
+    def num_frames(self) -> int:
+        return self.tau_id.shape[0]
+
+    @property
+    def num_points(self) -> int:
+        return self.geometry.shape[1]
+
+    @property
+    def num_human(self) -> int:
+        """Points whose forces act on the human (scene and hand points)."""
+        return self.num_scene + self.num_hand
+
+    @property
+    def groups(self) -> tuple[tuple[str, slice], ...]:
+        """``(group, points)`` of every non-empty contact group, in the points' order."""
+        H = self.num_human
+        spans = (slice(0, self.num_scene), slice(self.num_scene, H), slice(H, self.num_points))
+        return tuple((g, s) for g, s in zip(CONTACT_GROUPS, spans) if s.stop > s.start)
+
+    @property
+    def object_sign(self) -> np.ndarray:
+        """(Co + Cos,) the force on the object per unit of the law's force: −1 for hand
+        points (Newton's third law: the law gives the force on the human), +1 for the
+        object's own scene points."""
+        return np.concatenate([-np.ones(self.num_hand), np.ones(self.num_obj_scene)])
+
+    @cached_property
+    def joint_coupling(self) -> tuple[bool, ...]:
+        """Row-major (H, H): whether two human points move a common joint in any frame."""
+        moves = np.any(self.joint_map != 0, axis=(0, 2))  # (H, 69): point moves joint column
+        coupling = (moves.astype(int) @ moves.T.astype(int)) > 0
+        return tuple(bool(c) for c in coupling.ravel())
+
+    def out_of_reach(self, start: int, stop: int, law: ContactLawConfig) -> np.ndarray:
+        """(C,) whether each point is beyond the law's reach (its distance gate < 1e-6,
+        :meth:`ContactLawConfig.reach_m`) in every frame of [start, stop): it makes no force."""
+        geo = self.geometry[start:stop]
+        distance = law.gate_distance_m(geo[..., 0:3], geo[..., 3:6])
+        return np.all(distance > law.reach_m(), axis=0)
+
+    def linear_forms(self, law: ContactLawConfig) -> LinearForms:
+        """The law's linear form at every point and frame (:class:`LinearForms`)."""
+        T, C = self.num_frames, self.num_points
+        basis, spring, gate = np.zeros((T, C, 3, 4)), np.zeros((T, C, 2)), np.zeros((T, C))
+        for group, points in self.groups:
+            n = T * (points.stop - points.start)
+            geo = self.geometry[:, points].reshape(n, GEOMETRY_WIDTH).T
+            b, k, g = linear_form_function(law, group).map(n)(
+                geo[0:3], geo[3:6], geo[6:9], geo[9:12]
+            )
+            basis[:, points] = np.asarray(b).reshape(3, T, -1, 4).transpose(1, 2, 0, 3)
+            spring[:, points] = np.asarray(k).T.reshape(T, -1, 2)
+            gate[:, points] = np.asarray(g).reshape(T, -1)
+        return LinearForms(basis, spring, gate)
+
+    def residual_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """How each point's force (the law's, world N) enters the residuals, per frame:
+
+        - root (T, C, 6, 3): the wrench about the pelvis it gives the human (zero for
+          object–scene points): ``r_root = tau_id[root] − Σ_c root[c] λ_c``;
+        - object (T, C, 6, 3): the wrench about the object origin it gives the object (zero
+          for human–scene points; the hands' with the third law's sign):
+          ``r_obj = obj_wrench − Σ_c object[c] λ_c``;
+        - joints (T, C, 69, 3): ``Jᵀ`` of its label-layout Jacobian's joint columns:
+          ``τ_joint = tau_id[joints] − Σ_c joints[c] λ_c``.
+        """
+        T, C, H, Cs = self.num_frames, self.num_points, self.num_human, self.num_scene
+        root = np.zeros((T, C, 6, 3))
+        root[:, :H] = wrench_map(self.lever_root_m)
+        obj = np.zeros((T, C, 6, 3))
+        if self.has_object and C > Cs:
+            obj[:, Cs:] = wrench_map(self.lever_obj_m) * self.object_sign[None, :, None, None]
+        joints = np.zeros((T, C, 69, 3))
+        joints[:, :H] = self.joint_map.transpose(0, 1, 3, 2)
+        return root, obj, joints

@@ -1,0 +1,387 @@
+"""Capture-like perturbations of a ``seq.npz`` (issue #13): what a labeller is given, changed.
+
+Each perturbation is a function ``(seq_arrays: dict, rng: numpy.random.Generator) -> dict``
+that returns a **new** dict of ``seq.npz`` arrays (``shared/spec/seq_npz.md``; the input is
+never modified, unchanged arrays are shared). The truth of a simulation stays what it was, so
+:mod:`pipelines.validate` can measure how much each capture defect costs the labels.
+Deterministic perturbations ignore ``rng``.
+
+Frames and units: SI (m, rad, kg); W the z-up world; the rest frame is the one the sequence's
+``rest_offsets`` are written in (the simulations use SMPL's: y up, z forward, x the subject's
+left); "local" rotations are the axis-angle vectors of ``root_orient`` (rest → W) and
+``pose_body`` (child relative to parent) of the spec's forward kinematics.
+
+=================  ==========================================================================
+``clean``          the sequence as given
+``zup_frame``      the same motion written in a z-up rest frame (x forward, y left):
+                   :func:`zup_frame`
+``default_body``   no ``segment_*`` arrays (de Leva from ``body_mass``), no candidate arrays
+``lift8``          the whole capture 8 mm up (floating feet); the ground stays
+``lower15``        the whole capture 15 mm down (soles under the floor)
+``hands_off12``    the grasped faces of the object mesh 12 mm away from the palms
+``hands_in10``     the grasped faces 10 mm into the palms (hands inside the object)
+``jitter_lo``      i.i.d. noise, 0.5 mm on positions, 0.0015 rad on every rotation
+``jitter_hi``      1.5 mm / 0.004 rad
+=================  ==========================================================================
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+#: The rotation taking SMPL's rest frame (x left, y up, z forward) to the z-up rest frame
+#: of :func:`zup_frame` (x forward, y left, z up): ``v_new = REST_TO_ZUP @ v_smpl``.
+REST_TO_ZUP = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+JITTER_LO = (0.0005, 0.0015)
+"""``jitter_lo``: standard deviations (position m, rotation rad) per component and frame."""
+JITTER_HI = (0.0015, 0.004)
+"""``jitter_hi``: standard deviations (position m, rotation rad) per component and frame."""
+LIFT_M = 0.008
+"""``lift8``: the capture is moved this far up, m."""
+LOWER_M = 0.015
+"""``lower15``: the capture is moved this far down, m."""
+HANDS_OFF_M = 0.012
+"""``hands_off12``: the grasped faces move this far away from the palms, m."""
+HANDS_IN_M = 0.010
+"""``hands_in10``: the grasped faces move this far into the palms, m."""
+PALM_POINTS = ("left_palm", "right_palm")
+"""Hand candidate points whose nearest faces are the grasped ones (the simulations' weld
+anchors)."""
+GRASP_DISTANCE_M = 0.05
+"""A palm closer than this to the object's surface (in a frame) grasps its nearest face."""
+
+BODY_KEYS = ("segment_mass", "segment_com", "segment_inertia")
+CANDIDATE_KEYS = (
+    "scene_contact_joint",
+    "scene_contact_offset",
+    "hand_contact_joint",
+    "hand_contact_offset",
+)
+
+
+def _copy(seq_arrays: dict) -> dict:
+    return dict(seq_arrays)
+
+
+def _root_key(a: dict) -> str:
+    """The key holding the pelvis world position: ``root_pos`` or SMPL-style ``trans``."""
+    return "root_pos" if "root_pos" in a else "trans"
+
+
+def _has_object(a: dict) -> bool:
+    return "obj_verts" in a
+
+
+def clean(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The sequence unchanged (a shallow copy)."""
+    return _copy(seq_arrays)
+
+
+# --------------------------------------------------------------------------------------------
+# Rest frame
+# --------------------------------------------------------------------------------------------
+
+
+def rotate_rest_frame(seq_arrays: dict, Q: np.ndarray) -> dict:
+    """The same world motion with every rest-frame quantity rotated by ``Q`` (3, 3).
+
+    ``v_new = Q v`` for ``rest_offsets``, ``segment_com`` and the candidate offsets,
+    ``I_new = Q I Qᵀ`` for ``segment_inertia``; each joint's local rotation is conjugated,
+    ``L_new = Q L Qᵀ`` (its rotation vector becomes ``Q r``), and the root's becomes
+    ``R_new = R Qᵀ``, so every joint position and every segment's world pose is unchanged
+    (a joint frame's axes turn by ``Qᵀ``, its torques' components by ``Q``, their norms
+    not). The ``segment_*`` arrays and the contact candidate arrays are always written
+    explicitly (the sequence's own, else the body :func:`forcelabel.body.build_body` would
+    build — de Leva and the default points, which assume SMPL's frame), so the labels can
+    differ only through the frame. World quantities (positions, the object, the scene) stay.
+    """
+    from forcelabel.body import build_body
+    from forcelabel.sequence import validate_sequence
+
+    Q = np.asarray(Q, dtype=float)
+    a = _copy(seq_arrays)
+    body = build_body(validate_sequence(seq_arrays, "rotate_rest_frame"))
+    seg = body.segments
+    a["rest_offsets"] = np.asarray(seq_arrays["rest_offsets"], float) @ Q.T
+    a["segment_mass"] = np.asarray(seg.mass_kg, float).copy()
+    a["segment_com"] = np.asarray(seg.com_m, float) @ Q.T
+    a["segment_inertia"] = np.einsum("ij,njk,lk->nil", Q, seg.inertia_kgm2, Q)
+    candidates = (("scene_contact", body.scene_points), ("hand_contact", body.hand_points))
+    for prefix, points in candidates:
+        a[f"{prefix}_joint"] = np.asarray(points.joint, dtype=np.int64).copy()
+        a[f"{prefix}_offset"] = np.asarray(points.offset_m, float) @ Q.T
+    Qr = Rotation.from_matrix(Q)
+    a["root_orient"] = (Rotation.from_rotvec(seq_arrays["root_orient"]) * Qr.inv()).as_rotvec()
+    pose = np.asarray(seq_arrays["pose_body"], float)
+    a["pose_body"] = (pose.reshape(pose.shape[0], -1, 3) @ Q.T).reshape(pose.shape)
+    return a
+
+
+def zup_frame(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The sequence written in a z-up rest frame: x forward, y left, z up
+    (:data:`REST_TO_ZUP` applied to SMPL's rest frame, :func:`rotate_rest_frame`).
+
+    The simulations are already in SMPL's frame (y up, z forward, x left), so this is the
+    other common convention; world motion, masses and inertias are identical, the labels must
+    be too (joint torques up to the rotation of their local axes).
+    """
+    return rotate_rest_frame(seq_arrays, REST_TO_ZUP)
+
+
+# --------------------------------------------------------------------------------------------
+# Body description
+# --------------------------------------------------------------------------------------------
+
+
+def default_body(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """Without ``segment_mass`` / ``segment_com`` / ``segment_inertia`` (the labeller then
+    uses de Leva's segments for ``body_mass``) and without the ``scene_contact_*`` /
+    ``hand_contact_*`` candidate arrays (the built-in point sets)."""
+    drop = set(BODY_KEYS) | set(CANDIDATE_KEYS)
+    return {k: v for k, v in seq_arrays.items() if k not in drop}
+
+
+# --------------------------------------------------------------------------------------------
+# Capture height
+# --------------------------------------------------------------------------------------------
+
+
+def shift_up(seq_arrays: dict, dz_m: float) -> dict:
+    """The whole capture moved by ``dz_m`` (m, world z; < 0 down): the pelvis position
+    (``root_pos`` or ``trans``) and ``obj_trans``. The ground and any scene stay."""
+    a = _copy(seq_arrays)
+    up = np.array([0.0, 0.0, float(dz_m)])
+    key = _root_key(a)
+    a[key] = np.asarray(a[key], float) + up
+    if "obj_trans" in a:
+        a["obj_trans"] = np.asarray(a["obj_trans"], float) + up
+    return a
+
+
+def lift8(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The capture 8 mm up (:data:`LIFT_M`, :func:`shift_up`): the feet float."""
+    return shift_up(seq_arrays, LIFT_M)
+
+
+def lower15(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The capture 15 mm down (:data:`LOWER_M`, :func:`shift_up`): soles under the floor."""
+    return shift_up(seq_arrays, -LOWER_M)
+
+
+# --------------------------------------------------------------------------------------------
+# Hands and object surface
+# --------------------------------------------------------------------------------------------
+
+
+def _face_planes(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per triangle its unit outward normal (F, 3) and plane offset ``n · v`` (F,), mesh
+    frame (the mesh's winding: counter-clockwise seen from outside)."""
+    a, b, c = (verts[faces[:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return n, np.einsum("fi,fi->f", n, a)
+
+
+def coplanar_faces(verts: np.ndarray, faces: np.ndarray, face: int, tol: float = 1e-6):
+    """Indices of the triangles in the plane of triangle ``face`` with its orientation (a flat
+    face of a polyhedron, e.g. the two triangles of a box side)."""
+    n, d = _face_planes(verts, faces)
+    same = (np.einsum("fi,i->f", n, n[face]) > 1.0 - tol) & (np.abs(d - d[face]) < tol)
+    return np.flatnonzero(same)
+
+
+def palm_points_object_frame(seq_arrays: dict) -> np.ndarray:
+    """Positions (P, T, 3) of the palm-centre candidate points (:data:`PALM_POINTS`) in the
+    object's mesh frame (unscaled mesh coordinates: ``(R_WOᵀ (p_W − t_WO)) / s``), from the
+    labeller's body and forward kinematics."""
+    import pinocchio as pin
+
+    from forcelabel.body import build_body, pin_joint_id
+    from forcelabel.kinematics import body_configurations
+    from forcelabel.sequence import validate_sequence
+
+    seq = validate_sequence(seq_arrays, "palm_points")
+    body = build_body(seq)
+    pts = body.hand_points
+    if all(name in pts.names for name in PALM_POINTS):
+        idx = [pts.names.index(name) for name in PALM_POINTS]
+    else:  # explicit candidates: the points nearest each wrist's default palm
+        from forcelabel.contact_points import default_hand_points
+
+        ref = default_hand_points(body.rest_offsets_m)
+        idx = []
+        for name in PALM_POINTS:
+            r = ref.names.index(name)
+            same = np.flatnonzero(pts.joint == ref.joint[r])
+            dist = np.linalg.norm(pts.offset_m[same] - ref.offset_m[r], axis=1)
+            idx.append(int(same[np.argmin(dist)]))
+    q = body_configurations(seq)
+    data = body.model.createData()
+    T = q.shape[0]
+    out = np.zeros((len(idx), T, 3))
+    obj = seq.obj
+    for t in range(T):
+        pin.forwardKinematics(body.model, data, q[t])
+        for i, c in enumerate(idx):
+            M = data.oMi[pin_joint_id(int(pts.joint[c]))]
+            p_W = M.rotation @ pts.offset_m[c] + M.translation
+            out[i, t] = obj.rot[t].T @ (p_W - obj.trans_m[t]) / obj.scale[t]
+    return out
+
+
+def grasped_faces(seq_arrays: dict) -> dict[int, np.ndarray]:
+    """The flat faces the palms touch: ``{triangle index: its coplanar group}`` per grasped
+    face, one entry per distinct face.
+
+    Per frame and palm, the triangle nearest the palm point, counted when within
+    :data:`GRASP_DISTANCE_M` of the surface; each palm's most frequent triangle stands for its
+    face (palms that never come near the object grasp nothing).
+    """
+    from forcelabel.geometry.mesh import closest_point_on_triangles
+
+    verts = np.asarray(seq_arrays["obj_verts"], float)
+    faces = np.asarray(seq_arrays["obj_faces"], np.int64)
+    scale = np.asarray(seq_arrays.get("obj_scale", 1.0), float)
+    a = verts[faces[:, 0]]
+    ab, ac = verts[faces[:, 1]] - a, verts[faces[:, 2]] - a
+    dots = (np.einsum("fi,fi->f", ab, ab), np.einsum("fi,fi->f", ab, ac))
+    dots += (np.einsum("fi,fi->f", ac, ac),)
+    out: dict[int, np.ndarray] = {}
+    reach = GRASP_DISTANCE_M / float(np.median(scale))
+    for palm in palm_points_object_frame(seq_arrays):  # (T, 3)
+        x, _ = closest_point_on_triangles(palm[:, None, :], a, ab, ac, *dots)
+        dist = np.linalg.norm(x - palm[:, None, :], axis=-1)  # (T, F)
+        nearest = np.argmin(dist, axis=1)
+        near = dist[np.arange(len(palm)), nearest] < reach
+        if not near.any():
+            continue
+        face = Counter(nearest[near].tolist()).most_common(1)[0][0]
+        group = coplanar_faces(verts, faces, face)
+        if not any(np.array_equal(group, g) for g in out.values()):
+            out[int(face)] = group
+    return out
+
+
+def move_grasped_faces(seq_arrays: dict, outward_m: float) -> dict:
+    """The object mesh with every grasped flat face (:func:`grasped_faces`) moved along its
+    outward normal by ``outward_m`` (m in the world, i.e. ``outward_m / s`` in mesh units;
+    > 0 grows the object into the palms, < 0 shrinks it away from them).
+
+    Only the grasped faces' vertices move (for a box: the side shortens or lengthens, the
+    adjacent faces stretch), so the object's pose, ``obj_mass``, ``obj_com`` and
+    ``obj_inertia`` stay as given (written explicitly from the unperturbed mesh when absent):
+    the same dynamics, the surface misplaced relative to the hands — what a mesh fitted a
+    centimetre off, or hands tracked a centimetre off, gives. A vertex on two grasped faces
+    moves along the sum of their normals. Without an object the sequence is returned as is.
+    """
+    a = _copy(seq_arrays)
+    if not _has_object(a):
+        return a
+    verts = np.asarray(a["obj_verts"], float)
+    faces = np.asarray(a["obj_faces"], np.int64)
+    if "obj_com" not in a or "obj_inertia" not in a:
+        from forcelabel.object_model import build_object
+        from forcelabel.sequence import validate_sequence
+
+        body = build_object(validate_sequence(seq_arrays, "move_grasped_faces").obj)
+        a.setdefault("obj_com", body.com_O_m / body.scale)
+        a.setdefault("obj_inertia", body.inertia_kgm2)
+    scale = float(np.median(np.asarray(a.get("obj_scale", 1.0), float)))
+    normals, _ = _face_planes(verts, faces)
+    shift = np.zeros_like(verts)
+    for face, group in grasped_faces(seq_arrays).items():
+        for v in np.unique(faces[group]):
+            shift[v] += normals[face] * outward_m / scale
+    a["obj_verts"] = verts + shift
+    return a
+
+
+def hands_off12(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The grasped faces 12 mm away from the palms (:data:`HANDS_OFF_M`, the object
+    shrunk there; :func:`move_grasped_faces`)."""
+    return move_grasped_faces(seq_arrays, -HANDS_OFF_M)
+
+
+def hands_in10(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The grasped faces 10 mm into the palms (:data:`HANDS_IN_M`, the object grown there;
+    :func:`move_grasped_faces`)."""
+    return move_grasped_faces(seq_arrays, HANDS_IN_M)
+
+
+# --------------------------------------------------------------------------------------------
+# Jitter
+# --------------------------------------------------------------------------------------------
+
+
+def _rotate_local(rotvec: np.ndarray, sigma_rad: float, rng: np.random.Generator) -> np.ndarray:
+    """``R ← R · exp(n)``, ``n ~ N(0, σ² I₃)`` per rotation (rotation vectors (..., 3))."""
+    flat = np.asarray(rotvec, float).reshape(-1, 3)
+    noise = Rotation.from_rotvec(rng.normal(0.0, sigma_rad, flat.shape))
+    return (Rotation.from_rotvec(flat) * noise).as_rotvec().reshape(np.shape(rotvec))
+
+
+def jitter(seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad: float) -> dict:
+    """I.i.d. Gaussian capture noise, per frame and component.
+
+    Positions (world, m, std ``sigma_m`` per axis): the pelvis (``root_pos`` or ``trans``) and
+    ``obj_trans``. Rotations on the manifold, ``R ← R · exp(n)`` with ``n ~ N(0, sigma_rad² I)``
+    rad in the rotation's own (child / body) axes: ``root_orient``, every ``pose_body`` joint
+    and ``obj_rot``. Deterministic for a given ``rng`` state; the draw order is fixed
+    (pelvis position, root, joints, object position, object rotation).
+    """
+    a = _copy(seq_arrays)
+    key = _root_key(a)
+    pos = np.asarray(a[key], float)
+    a[key] = pos + rng.normal(0.0, sigma_m, pos.shape)
+    a["root_orient"] = _rotate_local(a["root_orient"], sigma_rad, rng)
+    pose = np.asarray(a["pose_body"], float)
+    a["pose_body"] = _rotate_local(pose.reshape(pose.shape[0], -1, 3), sigma_rad, rng).reshape(
+        pose.shape
+    )
+    if "obj_trans" in a:
+        trans = np.asarray(a["obj_trans"], float)
+        a["obj_trans"] = trans + rng.normal(0.0, sigma_m, trans.shape)
+        rot = np.asarray(a["obj_rot"], float)
+        noise = Rotation.from_rotvec(rng.normal(0.0, sigma_rad, (rot.shape[0], 3)))
+        a["obj_rot"] = (Rotation.from_matrix(rot) * noise).as_matrix()
+    return a
+
+
+def jitter_lo(seq_arrays: dict, rng: np.random.Generator) -> dict:
+    """:func:`jitter` with 0.5 mm / 0.0015 rad (:data:`JITTER_LO`)."""
+    return jitter(seq_arrays, rng, *JITTER_LO)
+
+
+def jitter_hi(seq_arrays: dict, rng: np.random.Generator) -> dict:
+    """:func:`jitter` with 1.5 mm / 0.004 rad (:data:`JITTER_HI`)."""
+    return jitter(seq_arrays, rng, *JITTER_HI)
+
+
+PERTURBATIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
+    "clean": clean,
+    "zup_frame": zup_frame,
+    "default_body": default_body,
+    "lift8": lift8,
+    "lower15": lower15,
+    "hands_off12": hands_off12,
+    "hands_in10": hands_in10,
+    "jitter_lo": jitter_lo,
+    "jitter_hi": jitter_hi,
+}
+"""Every perturbation by name, in the validator's order."""
+NEEDS_OBJECT = frozenset({"hands_off12", "hands_in10"})
+"""Perturbations that apply only to sequences with an object."""
+NOISY = frozenset({"jitter_lo", "jitter_hi"})
+"""Perturbations that add noise (the validator's looser joint-torque target)."""
+
+
+def perturb(name: str, seq_arrays: dict, seed: int = 0) -> dict:
+    """``PERTURBATIONS[name]`` applied with ``numpy.random.default_rng(seed)``."""
+    if name not in PERTURBATIONS:
+        raise ValueError(f"unknown perturbation {name!r}; choose from {tuple(PERTURBATIONS)}")
+    return PERTURBATIONS[name](seq_arrays, np.random.default_rng(seed))

@@ -1,0 +1,171 @@
+"""The capture-like perturbations of the validation set (:mod:`pipelines.perturb`, issue #13)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial.transform import Rotation
+
+from forcelabel.body import build_body, pin_joint_id
+from forcelabel.kinematics import body_configurations
+from forcelabel.sequence import validate_sequence
+from pipelines import perturb as P
+from pipelines.synthetic import random_smooth_motion
+from tests.helpers import box_mesh, segment_arrays
+
+HALF_M = 0.1
+
+
+def world_joints_and_points(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint positions (T, 24, 3), scene-candidate positions (T, Cs, 3) and the whole-body COM
+    (T, 3), m, world, by the labeller's own body and Pinocchio forward kinematics."""
+    seq = validate_sequence(arrays, "test")
+    body = build_body(seq)
+    q = body_configurations(seq)
+    data = body.model.createData()
+    pts = body.scene_points
+    joints, points, com = [], [], []
+    for qt in q:
+        pin.forwardKinematics(body.model, data, qt)
+        joints.append([data.oMi[pin_joint_id(j)].translation.copy() for j in range(24)])
+        points.append(
+            [
+                data.oMi[pin_joint_id(int(j))].act(np.asarray(o, float))
+                for j, o in zip(pts.joint, pts.offset_m)
+            ]
+        )
+        com.append(pin.centerOfMass(body.model, data, qt).copy())
+    return np.array(joints), np.array(points), np.array(com)
+
+
+def with_box_at_left_palm(num_frames: int = 20) -> dict:
+    """Random motion with a cube (half-size 0.1 m, axis-aligned) whose −x face centre is the
+    left palm candidate point in every frame."""
+    arrays = random_smooth_motion(num_frames, seed=3)
+    verts, faces = box_mesh(HALF_M)
+    arrays.update(
+        obj_verts=verts,
+        obj_faces=faces,
+        obj_rot=np.tile(np.eye(3), (num_frames, 1, 1)),
+        obj_trans=np.zeros((num_frames, 3)),
+        obj_mass=np.array(2.0),
+    )
+    palm = P.palm_points_object_frame(arrays)[0]  # object at the origin: palm in world
+    arrays["obj_trans"] = palm + np.array([HALF_M, 0.0, 0.0])
+    return arrays
+
+
+def test_zup_frame_keeps_the_world_motion():
+    arrays = random_smooth_motion(15, seed=1)
+    arrays.update(segment_arrays(seed=2))
+    out = P.zup_frame(arrays)
+    # the rest pose's up axis is now z: the spine points along +z, the left hip along +y
+    assert out["rest_offsets"][3][2] > 0.09 and out["rest_offsets"][1][1] > 0.06
+    for key in ("segment_com", "segment_inertia", "scene_contact_offset", "hand_contact_offset"):
+        assert key in out
+    j0, p0, c0 = world_joints_and_points(arrays)
+    j1, p1, c1 = world_joints_and_points(out)
+    np.testing.assert_allclose(j1, j0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c1, c0, rtol=0, atol=1e-9)
+    assert arrays["rest_offsets"] is not out["rest_offsets"]  # the input is untouched
+    np.testing.assert_array_equal(arrays["root_pos"], out["root_pos"])
+
+
+def test_lift_moves_every_joint_by_8_mm():
+    arrays = with_box_at_left_palm(10)
+    out = P.lift8(arrays)
+    j0, _, _ = world_joints_and_points(arrays)
+    j1, _, _ = world_joints_and_points(out)
+    np.testing.assert_allclose(j1 - j0, np.broadcast_to([0, 0, 0.008], j0.shape), atol=1e-12)
+    np.testing.assert_allclose(out["obj_trans"] - arrays["obj_trans"], [[0, 0, 0.008]] * 10)
+    assert "ground_z" not in out
+    np.testing.assert_allclose(
+        P.lower15(arrays)["root_pos"] - arrays["root_pos"], [[0, 0, -0.015]] * 10, atol=1e-15
+    )
+
+
+@pytest.mark.parametrize("name, outward", [("hands_off12", -0.012), ("hands_in10", 0.010)])
+def test_hands_perturbations_move_the_touched_face(name, outward):
+    arrays = with_box_at_left_palm()
+    out = P.PERTURBATIONS[name](arrays, np.random.default_rng(0))
+    verts0, verts1 = arrays["obj_verts"], out["obj_verts"]
+    touched = verts0[:, 0] < 0  # the −x face (box_mesh: vertex index 4 (x > 0) + ...)
+    np.testing.assert_allclose(verts1[touched] - verts0[touched], [[-outward, 0, 0]] * 4)
+    np.testing.assert_array_equal(verts1[~touched], verts0[~touched])
+    # the palm is now |outward| off the surface (outside for hands_off, inside for hands_in)
+    palm = P.palm_points_object_frame(out)[0]
+    np.testing.assert_allclose(palm[:, 0] - verts1[touched][0, 0], outward, atol=1e-9)
+    # the object's dynamics stay as given
+    np.testing.assert_allclose(out["obj_com"], 0.0, atol=1e-12)
+    mass_props = validate_sequence(out, "t").obj
+    assert mass_props.mass_kg == 2.0 and mass_props.inertia_kgm2 is not None
+    for key in ("obj_rot", "obj_trans", "root_pos", "pose_body"):
+        np.testing.assert_array_equal(out[key], arrays[key])
+
+
+def test_default_body_removes_the_body_and_candidate_keys():
+    arrays = random_smooth_motion(5)
+    arrays.update(segment_arrays())
+    arrays = P.zup_frame(arrays)  # writes explicit candidates too
+    out = P.default_body(arrays)
+    for key in (*P.BODY_KEYS, *P.CANDIDATE_KEYS):
+        assert key in arrays and key not in out
+    assert "body_mass" in out
+    validate_sequence(out, "default_body")
+
+
+def _rotation_noise(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """``log(R_beforeᵀ R_after)`` (..., 3) of rotation vectors."""
+    r0 = Rotation.from_rotvec(before.reshape(-1, 3))
+    r1 = Rotation.from_rotvec(after.reshape(-1, 3))
+    return (r0.inv() * r1).as_rotvec()
+
+
+@pytest.mark.parametrize("name, sigma", [("jitter_lo", P.JITTER_LO), ("jitter_hi", P.JITTER_HI)])
+def test_jitter_has_the_stated_std(name, sigma):
+    sigma_m, sigma_rad = sigma
+    arrays = random_smooth_motion(300, seed=4)
+    T = 300
+    arrays.update(
+        obj_verts=box_mesh()[0],
+        obj_faces=box_mesh()[1],
+        obj_rot=Rotation.from_rotvec(np.linspace(0, 1, T)[:, None] * [0.3, 0.2, 0.1]).as_matrix(),
+        obj_trans=np.linspace(0, 1, T)[:, None] * [1.0, 0.5, 0.2],
+        obj_mass=np.array(2.0),
+    )
+    out = P.perturb(name, arrays, seed=7)
+    samples = {
+        "root_pos": out["root_pos"] - arrays["root_pos"],  # 900 samples
+        "obj_trans": out["obj_trans"] - arrays["obj_trans"],
+        "root_orient": _rotation_noise(arrays["root_orient"], out["root_orient"]),
+        "pose_body": _rotation_noise(arrays["pose_body"], out["pose_body"]),  # 20 700
+        "obj_rot": (
+            Rotation.from_matrix(arrays["obj_rot"]).inv() * Rotation.from_matrix(out["obj_rot"])
+        ).as_rotvec(),
+    }
+    for key, x in samples.items():
+        s = sigma_m if key in ("root_pos", "obj_trans") else sigma_rad
+        x = x.ravel()
+        # the sample std of N normal draws has a relative sd of 1/sqrt(2N) (2.4 % at N = 900):
+        # 5 of those, and a mean within 5 standard errors of zero
+        tol = 5.0 / np.sqrt(2 * x.size)
+        assert abs(x.std() / s - 1.0) < tol, (key, x.std(), s)
+        assert abs(x.mean()) < 5.0 * s / np.sqrt(x.size), key
+    # seeded and deterministic; another seed, other noise
+    again = P.perturb(name, arrays, seed=7)
+    for key in ("root_pos", "root_orient", "pose_body", "obj_trans", "obj_rot"):
+        np.testing.assert_array_equal(again[key], out[key])
+    assert not np.array_equal(P.perturb(name, arrays, seed=8)["root_pos"], out["root_pos"])
+
+
+def test_every_perturbation_returns_a_valid_new_dict():
+    arrays = with_box_at_left_palm(12)
+    keep = {k: np.copy(v) for k, v in arrays.items()}
+    for name in P.PERTURBATIONS:
+        out = P.perturb(name, arrays, seed=1)
+        assert out is not arrays
+        validate_sequence(out, name)
+    for key, value in keep.items():
+        np.testing.assert_array_equal(arrays[key], value)
