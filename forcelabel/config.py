@@ -31,7 +31,6 @@ from pathlib import Path
 from forcelabel.contact_law import COEFFICIENTS, ContactLawConfig
 from forcelabel.kinematics import FilterConfig
 
-
 SOLVE_METHODS = ("force_first", "nlp")
 """The force solve's methods (:attr:`SolverConfig.method`)."""
 

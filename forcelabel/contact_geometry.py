@@ -159,17 +159,26 @@ def object_scene_inputs(obj_dyn, points_O_m: np.ndarray, scene) -> ContactInputs
 
 
 def planted_ground_offset_m(
-    points_W: np.ndarray, velocity_W: np.ndarray, ground_z_m: float, limit_m: float
+    points_W: np.ndarray,
+    velocity_W: np.ndarray,
+    ground_z_m: float,
+    limit_m: float,
+    on_ground: np.ndarray | None = None,
 ) -> float:
     """How far above the ground plane ``ground_z_m`` the planted points rest, m (< 0: below).
 
     Per frame, the lowest of the points ``points_W`` (T, C, 3) m slower than
-    :data:`PLANTED_SPEED_MPS` (``velocity_W`` (T, C, 3) m/s); the median over the frames that
-    have one. 0 when no frame has one or the median is beyond ``limit_m``: those points do not
-    rest on that ground (a person sitting, lying on a bed).
+    :data:`PLANTED_SPEED_MPS` (``velocity_W`` (T, C, 3) m/s) and, with ``on_ground`` (T, C)
+    bool, nearest to the ground plane rather than to another scene surface; the median over
+    the frames that have one. 0 when no frame has one or the median is beyond ``limit_m``:
+    those points do not rest on that ground (a person lying on a bed, seated with the feet off
+    the floor). A person seated with the feet on the floor: the feet are the lowest planted
+    points, the buttocks on the seat are higher, so the offset is the feet's.
     """
     height = np.asarray(points_W)[..., 2] - ground_z_m
     slow = np.linalg.norm(velocity_W, axis=-1) < PLANTED_SPEED_MPS
+    if on_ground is not None:
+        slow &= np.asarray(on_ground, dtype=bool)
     lowest = np.where(slow, height, np.inf).min(axis=1)
     lowest = lowest[np.isfinite(lowest)]
     if lowest.size == 0:

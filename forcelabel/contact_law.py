@@ -116,11 +116,19 @@ class ContactLawConfig:
         paper's form leaves the ground almost no static friction. Measured on the simulated
         squat and sway (``pipelines/simulate.py`` scenario a): ground-force RMSE 0.28 → 0.07 %
         of body weight, joint torques 1.14 → 0.78 N·m, median root residual 0.034 → 0.001 %.
-    ground_calibration_m : the most the ground plane is moved, m, to where the sequence's
-        planted points rest (:func:`forcelabel.contact_geometry.planted_ground_offset_m`; 0
-        turns it off). A capture whose feet float by more than ``d0`` would otherwise leave
-        the ground unable to carry the body. Measured on the simulated squat (a) lifted by
-        6 mm: root residual median 99.9 % of body weight uncalibrated, 0.001 % calibrated.
+    ground_calibration_m : the most the static scene is moved, m, to where the sequence's
+        planted points on the ground plane rest
+        (:func:`forcelabel.contact_geometry.planted_ground_offset_m`; 0 turns it off). A
+        capture whose feet float by more than ``d0`` would otherwise leave the ground unable
+        to carry the body. The offset is the capture's height error, so the **whole** scene
+        moves by it, the plane and any scene mesh or voxel grid alike
+        (:meth:`forcelabel.geometry.scene.Scene.shifted`): moving the plane alone left a seat
+        8 mm under the buttocks of a seated capture lifted by 8 mm (simulated ``i``: root
+        residual median 9.8 % of body weight; 0.000 % with the scene moved). Only planted
+        points nearest the plane count (not soles on a step or a platform); seated with the
+        feet on the floor, the feet are the lowest of them. Measured on the simulated squat
+        (a) lifted by 6 mm: root residual median 99.9 % of body weight uncalibrated, 0.001 %
+        calibrated.
     """
 
     model: str = "interphys"
@@ -234,7 +242,8 @@ def _linear_form(cfg: ContactLawConfig, group: str, p_rel, n, v_rel, s):
 
     The force on the human is ``λ = gate · basis · (κ, δ, ρ, m)`` with ``m = μ ‖k‖`` for
     InterPhys (kinetic friction grows with the normal force,
-    :func:`kinetic_scales_with_normal`) or ``m = μ`` (PhysPT), and the normal scalar is ``k = spring_row · (κ, δ)``. The law itself
+    :func:`kinetic_scales_with_normal`) or ``m = μ`` (PhysPT), and the normal scalar is
+    ``k = spring_row · (κ, δ)``. The law itself
     (:func:`contact_force_function`) and its reachable set (:func:`linear_form_function`, the
     convex force stage of :mod:`forcelabel.solve`) are both this one definition.
     """

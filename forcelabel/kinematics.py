@@ -21,29 +21,19 @@ the SE(3) log couples translation with rotation, and its fit error grows with ω
 a polynomial. The result is then expressed in Pinocchio's free-flyer convention,
 ``v_B = Rᵀ ṗ_W`` and ``a_B = Rᵀ p̈_W − ω_B × v_B``.
 
-Default for 30 fps mocap: N = 11 frames (0.37 s), d = 4. Gain of the centred filter on a
+Default for 30 fps mocap: N = 11 frames (0.37 s), d = 2. Gain of the centred filter on a
 sinusoid (value / acceleration), computed from its weights (pinned by a test):
 
-    1 Hz 1.00/1.00 · 2 Hz 1.00/0.97 · 3 Hz 0.97/0.89 · 4 Hz 0.88/0.71 · 6 Hz 0.34/0.22
-    · 8 Hz and above < 0.3/0.1
+    1 Hz 0.99/0.91 · 2 Hz 0.92/0.68 · 3 Hz 0.69/0.40 · 4 Hz 0.31/0.15 · 8 Hz and above < 0.3/0.1
 
-so whole-body manipulation motion (mostly below 3 Hz) keeps its accelerations while the
-frame-to-frame jitter of mocap is removed; white position noise of σ reaches the
-acceleration as ≈ 230 σ s⁻² (e.g. 1 mm → 0.23 m/s² rms). For comparison, d = 3 over 9 frames
-loses 22 % of a 2 Hz acceleration, and d = 4 over 9 frames keeps 0.95 at 3 Hz but has 1.7× the
-noise gain. Polynomials of degree ≤ d pass exactly.
-
-A free-flyer is differentiated on R³ × SO(3) (world position, local rotation), not on SE(3):
-the SE(3) log couples translation with rotation, and its fit error grows with ω² (measured:
-2 m/s² at 6 rad/s with this filter), while a world-frame position of smooth motion is close to
-a polynomial. The result is then expressed in Pinocchio's free-flyer convention,
-``v_B = Rᵀ ṗ_W`` and ``a_B = Rᵀ p̈_W − ω_B × v_B``.
-
-Default for 30 fps mocap: N = 9 frames (0.3 s), d = 3. The −3 dB cut-off of a centred SG
-smoother is about ``(d + 1) / (3.2 M − 4.6)`` of Nyquist (Schafer, "What is a Savitzky–Golay
-filter?", IEEE SPM 2011; M = (N − 1)/2), ≈ 7 Hz at 30 fps: above the 2–6 Hz band of whole-body
-manipulation motion, below the frame-to-frame jitter of optical/IMU mocap. Polynomials of
-degree ≤ d pass exactly, so smooth motion keeps its accelerations.
+and white position noise of σ reaches the acceleration as ≈ 61 σ s⁻² (1 mm → 0.06 m/s² rms).
+d = 4 over the same 11 frames keeps more of a fast motion (1.00/0.97 at 2 Hz, 0.97/0.89 at
+3 Hz) but passes 230 σ s⁻² of noise, and capture noise then decides the labels: measured
+(``make validate``, i.i.d. pose jitter of 1.5 mm / 0.004 rad) joint-torque RMSE against the
+truth's RMS, squat (a) / box lift (c) / arm swing (f) / flat-palm hold (g): d = 4 0.48 / 0.70 /
+0.75 / 0.86, d = 2 0.14 / 0.18 / 0.27 / 0.25; on exact kinematics d = 2 costs the 1 Hz arm
+swing 0.06 → 0.16 and nothing elsewhere. Choose ``[filter] poly_order = 4`` for clean
+(optical, marker-based) captures of fast motion. Polynomials of degree ≤ d pass exactly.
 """
 
 from __future__ import annotations

@@ -93,7 +93,8 @@ class Stages:
     obj_scene_in: ContactInputs | None = None
     obj_weight_N: float = 1.0
     ground_offset_m: float = 0.0
-    """How far the ground plane was moved to the planted points (m, up > 0)."""
+    """How far the static scene (ground plane, mesh, grid) was moved to the planted points
+    (m, up > 0; :meth:`forcelabel.geometry.scene.Scene.shifted`)."""
 
 
 def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
@@ -110,10 +111,14 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     points = body.scene_points
     motion = point_motion(body, dyn, points.joint, points.offset_m)  # p, ṗ, p̈ (W)
     offset, limit = 0.0, cfg.contact_law.ground_calibration_m
+    scene = Scene.from_sequence(seq)
     if seq.scene.ground_z_m is not None and limit > 0:
-        # the ground plane moves to where the planted points rest (capture height error)
-        offset = planted_ground_offset_m(motion[0], motion[1], seq.scene.ground_z_m, limit)
-    scene = Scene.from_sequence(seq, offset)
+        # the capture's height error, from the planted points resting on the ground plane
+        # (the scene's first surface; not those on a seat or a step), moves the whole scene
+        on_ground = scene.nearest_surface(motion[0]) == 0
+        ground_z = seq.scene.ground_z_m
+        offset = planted_ground_offset_m(motion[0], motion[1], ground_z, limit, on_ground)
+        scene = scene.shifted(offset)
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
     stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset)
@@ -178,7 +183,8 @@ RIGHT_ARM_JOINTS = (14, 17, 19, 21, 23)
 def hand_sides(joint: np.ndarray) -> np.ndarray:
     """(C,) 0 for points on the left arm, 1 on the right, −1 elsewhere."""
     joint = np.asarray(joint)
-    return np.where(np.isin(joint, LEFT_ARM_JOINTS), 0, np.where(np.isin(joint, RIGHT_ARM_JOINTS), 1, -1))
+    right = np.where(np.isin(joint, RIGHT_ARM_JOINTS), 1, -1)
+    return np.where(np.isin(joint, LEFT_ARM_JOINTS), 0, right)
 
 
 def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from forcelabel.config import Config
+from forcelabel.kinematics import FilterConfig
 
 
 def test_toml_round_trip_and_defaults(tmp_path):
@@ -15,7 +16,7 @@ def test_toml_round_trip_and_defaults(tmp_path):
         "[solver.ipopt]\nmax_iter = 50\n"
     )
     cfg = Config.from_toml(path)
-    assert cfg.filter.window_frames == 9 and cfg.filter.poly_order == 4
+    assert cfg.filter.window_frames == 9 and cfg.filter.poly_order == FilterConfig().poly_order
     assert cfg.contact_law.model == "physpt"
     assert cfg.solver.w_root_force == 10.0 and cfg.solver.ipopt == {"max_iter": 50}
     assert cfg.solver.smooth_coefficients == ("kappa", "mu")

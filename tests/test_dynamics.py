@@ -17,7 +17,7 @@ from forcelabel.dynamics import (
     point_motion,
     to_label_layout,
 )
-from forcelabel.kinematics import Trajectory, body_trajectory, quat_xyzw
+from forcelabel.kinematics import FilterConfig, Trajectory, body_trajectory, quat_xyzw
 from tests.helpers import make_sequence, segment_arrays
 
 mujoco = pytest.importorskip("mujoco")
@@ -231,7 +231,8 @@ def test_ballistic_spin_about_a_principal_axis_has_no_root_wrench():
         root_orient=spin.as_rotvec(),
         pose_body=np.tile(seq0.pose_body[0], (num_frames, 1)),
     )
-    dyn = body_dynamics(body, body_trajectory(seq, model))
+    quartic = FilterConfig(window_frames=11, poly_order=4)  # the fit the bounds were measured with
+    dyn = body_dynamics(body, body_trajectory(seq, model, quartic))
     mg = body.total_mass_kg * G
     assert np.abs(dyn.tau_id[:, ROOT_FORCE]).max() < 5e-4 * mg
     assert np.abs(dyn.tau_id[:, ROOT_TORQUE]).max() < 2e-5 * mg * 1.0  # × 1 m

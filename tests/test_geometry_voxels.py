@@ -191,6 +191,58 @@ def test_half_space_field_is_exact():
     np.testing.assert_allclose(q.x_W, np.column_stack([p[:, :2], np.full(500, z_face)]), atol=1e-6)
 
 
+def test_tight_block_grid_of_a_sequence_is_a_solid_block():
+    """A seat written as a grid with every cell occupied (``pipelines/simulate.py`` scenario
+    j): extruded (``"nearest"``) it filled the whole world, so the seat had no surface and the
+    feet's ground plane took its load; :meth:`Scene.from_sequence` reads such a grid as a
+    solid block with free space around it. Its top face is exact: φ = z − top, the normal +z,
+    the nearest point on the top, the box's own SDF beside it; the calibration offset moves
+    it."""
+    from forcelabel.geometry import Scene
+    from tests.helpers import make_sequence
+
+    occ = np.ones((25, 25, 20), bool)
+    origin = np.array([-0.25, -0.317, 0.0008])
+    top = origin[2] + 20 * H
+    keys = dict(scene_occupancy=occ, scene_origin=origin, scene_voxel_size=np.array(H))
+    seq = make_sequence(10, **keys)
+    extruded = VoxelGrid(occ, origin, H)
+    assert np.all(extruded.signed_distance(np.array([[0.0, 0.0, 1.0], [5.0, 5.0, 5.0]])) < 0)
+    centre = origin + 0.5 * H * np.array(occ.shape)
+    lo, hi = origin, origin + H * np.array(occ.shape)
+
+    def block_sdf(p):
+        q = np.abs(p - centre) - 0.5 * (hi - lo)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
+
+    rng = np.random.default_rng(5)
+    above = np.column_stack(  # over the top, ≥ 5 voxels from its edges, 2 cm in, 10 cm out
+        [
+            rng.uniform(lo[0] + 5 * H, hi[0] - 5 * H, 400),
+            rng.uniform(lo[1] + 5 * H, hi[1] - 5 * H, 400),
+            top + rng.uniform(-0.02, 0.10, 400),
+        ]
+    )
+    beside = np.column_stack(  # in front of the front face (−y), at mid height
+        [rng.uniform(-0.15, 0.15, 100), lo[1] - rng.uniform(0.0, 0.1, 100), np.full(100, 0.2)]
+    )
+    for dz in (0.0, 0.008):
+        scene = Scene.from_sequence(seq, dz)
+        grid = scene.surfaces[-1]
+        up = np.array([0.0, 0.0, dz])
+        q = grid.query(above + up)
+        np.testing.assert_allclose(q.signed_distance_m, above[:, 2] - top, atol=1e-6)
+        np.testing.assert_allclose(q.n_W, np.tile([0.0, 0.0, 1.0], (400, 1)), atol=1e-4)
+        np.testing.assert_allclose(q.x_W[:, 2], top + dz, atol=1e-6)
+        np.testing.assert_allclose(q.x_W[:, :2], above[:, :2], atol=1e-6)
+        np.testing.assert_allclose(
+            grid.query(beside + up).signed_distance_m, block_sdf(beside), atol=1e-6
+        )
+        # the scene answers with the seat over it, with the (moved) floor beside it
+        hit = scene.query(np.array([[0.0, -0.1, top + 0.004], [0.0, -0.5, 0.003]]) + up)
+        np.testing.assert_allclose(hit.signed_distance_m, [0.004, 0.003], atol=1e-6)
+
+
 # ---- smoothness ------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["sphere", "l_prism"])
 def test_value_and_gradient_are_continuous_across_voxel_faces(name):

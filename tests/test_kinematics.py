@@ -21,6 +21,8 @@ from forcelabel.sequence import ObjectTrack
 from tests.helpers import make_sequence
 
 FPS = 30.0
+QUARTIC = FilterConfig(window_frames=11, poly_order=4)
+"""The quartic fit these accuracy tests were measured with (the default is quadratic)."""
 EDGE = 5  # frames at each end where the window is off-centre (half the 11-frame window)
 
 
@@ -54,7 +56,7 @@ def test_filter_config_rejects_bad_values():
 
 @pytest.mark.parametrize(
     "freq_hz, value_gain, acc_gain",
-    [(1, 1.00, 1.00), (2, 1.00, 0.97), (3, 0.97, 0.89), (4, 0.88, 0.71), (6, 0.34, 0.22)],
+    [(1, 0.99, 0.91), (2, 0.92, 0.68), (3, 0.69, 0.40), (4, 0.31, 0.15)],
 )
 def test_default_filter_frequency_response(freq_hz, value_gain, acc_gain):
     """The gains the kinematics docstring states, from the default filter's own weights."""
@@ -78,7 +80,7 @@ def test_cubic_translation_is_differentiated_exactly():
     q = np.zeros((40, 7))
     q[:, 0:3] = np.c_[1 + t**3, 2 * t**2 - t, -0.5 * t**3 + t]
     q[:, 6] = 1.0
-    traj = smooth_and_differentiate(model, q, FPS)
+    traj = smooth_and_differentiate(model, q, FPS, QUARTIC)
     m = world_motion(traj.q, traj.v, traj.a)
     np.testing.assert_allclose(m["v_W"], np.c_[3 * t**2, 4 * t - 1, -1.5 * t**2 + 1], atol=1e-9)
     np.testing.assert_allclose(m["a_W"], np.c_[6 * t, 4 + 0 * t, -3 * t], atol=1e-8)
@@ -105,7 +107,7 @@ def test_analytic_rotation_recovered(where):
     q = body_configurations(seq)
     if where == "root":
         q = q[:, :7]
-    traj = smooth_and_differentiate(model, q, FPS)
+    traj = smooth_and_differentiate(model, q, FPS, QUARTIC)
     inner = slice(EDGE, -EDGE)
     assert np.abs(traj.v[inner, cols] - w[inner]).max() < 3.3e-4
     assert np.abs(traj.a[inner, cols] - dw[inner]).max() < 7.5e-4
@@ -127,7 +129,7 @@ def test_noisy_rotation_recovered_within_noise_bounds():
     noise = Rotation.from_rotvec(rng.normal(0.0, np.deg2rad(0.5) / np.sqrt(3), (num_frames, 3)))
     q = np.zeros((num_frames, 7))
     q[:, 3:7] = (R * noise).as_quat()
-    traj = smooth_and_differentiate(free_flyer_model(), q, FPS)
+    traj = smooth_and_differentiate(free_flyer_model(), q, FPS, QUARTIC)
     inner = slice(EDGE, -EDGE)
     sigma = np.deg2rad(0.5) / np.sqrt(3)
     weights = fit_weights(11, 4, 5, 1 / FPS)
@@ -181,7 +183,7 @@ def test_object_se3_trajectory():
         com_m=None,
         inertia_kgm2=None,
     )
-    traj = object_trajectory(obj, FPS)
+    traj = object_trajectory(obj, FPS, QUARTIC)
     m = world_motion(traj.q, traj.v, traj.a)
     inner = slice(EDGE, -EDGE)
     np.testing.assert_allclose(

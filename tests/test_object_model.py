@@ -7,7 +7,7 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from forcelabel.kinematics import object_trajectory
+from forcelabel.kinematics import FilterConfig, object_trajectory
 from forcelabel.object_model import build_object, contact_wrench_W, object_dynamics
 from forcelabel.sequence import ObjectTrack
 
@@ -55,7 +55,7 @@ def test_wrench_equals_newton_euler_about_the_origin():
     """Force = m (a_c − g); torque about the origin = (c − o) × force + I_W ω̇ + ω × I_W ω."""
     track, t, rot, trans = box_track(with_inertia=True, offset=(0.05, 0.0, -0.03))
     body = build_object(track, G)
-    traj = object_trajectory(track, 30.0)
+    traj = object_trajectory(track, 30.0, FilterConfig(window_frames=11, poly_order=4))
     dyn = object_dynamics(body, traj)
     m = dyn.motion
     c = dyn.com_W

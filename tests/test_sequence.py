@@ -642,7 +642,10 @@ def _apply(a: dict, op: tuple) -> None:
             if arr.dtype.kind != "f" and not abs(op[2]) < 1e6:  # NaN, inf, 1e300: floats only
                 return
             flat = arr.reshape(-1)
-            flat[op[3] % flat.size] = op[2]
+            try:
+                flat[op[3] % flat.size] = op[2]
+            except OverflowError:  # e.g. −1 into a uint8 array: not a value the file can hold
+                return
             a[op[1]] = flat.reshape(arr.shape)
     elif kind == "flip_rotation" and "obj_rot" in a:
         rot = np.array(a["obj_rot"], copy=True)

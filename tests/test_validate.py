@@ -7,11 +7,13 @@ The table's helpers (scenario properties, targets, formatting) run without a sim
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from pipelines.validate import (
     SCENARIOS,
     TARGETS,
+    compare,
     format_table,
     parse_perturbations,
     torque_target,
@@ -57,6 +59,47 @@ def test_scenario_table_and_targets():
         }  # fmt: skip
     )
     assert "(9.00)" in table and "PASS" in table
+
+
+def test_seated_cases_split_ground_and_seat():
+    """Seated (i, j): ``ground`` is the feet's force against the truth's ``ground_force``, the
+    ``seat`` split every other scene point's against ``seat_force``, and the ground target
+    applies to the total (the Newton floor is the total's too)."""
+    assert SCENARIOS["i"].seat and SCENARIOS["j"].seat and not SCENARIOS["a"].seat
+    T, m, g = 12, 70.0, 9.81
+    W = m * g
+    names = np.array(["left_heel_medial", "right_toe", "left_buttock", "right_thigh_back"])
+    ground = np.tile([0.0, 0.0, 0.15 * W], (T, 1))
+    seat = np.tile([0.0, 0.0, 0.85 * W], (T, 1))
+    lam = np.zeros((T, 4, 3))
+    lam[:, 0, 2] = lam[:, 1, 2] = 0.1 * W  # feet 20 %: 5 % too much
+    lam[:, 2, 2] = lam[:, 3, 2] = 0.4 * W  # seat 80 %: 5 % too little; the total is right
+    truth = {
+        "body_mass": np.array(m),
+        "gravity": np.array([0.0, 0.0, -g]),
+        "ground_force": ground,
+        "seat_force": seat,
+        "joint_torque": np.zeros((T, 69)),
+        "foot_contact": np.ones((T, 2), bool),
+    }
+    labels = {
+        "names_s": names,
+        "lambda_s": lam,
+        "tau": np.zeros((T, 75)),
+        "residual_root": np.zeros((T, 6)),
+        "normal_force_s": lam[..., 2],
+    }
+    f = compare(labels, truth)
+    assert f["ground_rmse_pct_bw"] == pytest.approx(5.0)
+    assert f["seat_split_pct_bw"] == pytest.approx(5.0)
+    assert f["total_rmse_pct_bw"] == pytest.approx(0.0, abs=1e-9)
+    f.update(ground_floor_pct_bw=0.0, ground_excess_pct_bw=0.0, converged=True)
+    assert verdict(f, "i", "clean") == ["seat_split_pct_bw"]
+    f.update(ipopt=["Solve_Succeeded"], solve_s=1.0, missed=[], passed=False)
+    header, _, row = format_table({"i": {"clean": f}}).splitlines()
+    assert "seat" in header.split() and row.split()[1:5] == ["clean", "5.00", "0.00", "5.00"]
+    del truth["seat_force"]  # standing: every scene point against ground_force
+    assert "seat_split_pct_bw" not in compare(labels, truth)
 
 
 @pytest.mark.slow

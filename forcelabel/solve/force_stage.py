@@ -60,8 +60,9 @@ def coefficient_scales(cfg: Config) -> np.ndarray:
     """(4,) the unit of each QP variable ``x``: ``z = scale · x`` for ``(κ, δ, ρ, m)``: the
     priors, and for ``m = μ ‖k‖`` (N) ``μ_prior · κ_prior · d0``."""
     s = cfg.solver
-    m = s.mu_prior * (s.kappa_prior * cfg.contact_law.d0_m if kinetic_scales_with_normal(
-        cfg.contact_law) else 1.0)
+    m = s.mu_prior * (
+        s.kappa_prior * cfg.contact_law.d0_m if kinetic_scales_with_normal(cfg.contact_law) else 1.0
+    )
     return np.array([s.kappa_prior, s.delta_prior, s.rho_prior, m])
 
 
@@ -133,13 +134,14 @@ class StageVariables:
 
     @classmethod
     def build(cls, forms, cfg: Config) -> StageVariables:
-        s = cfg.solver
         scale = coefficient_scales(cfg)
         lower, upper = _bounds(cfg)
         base = lower * scale
         reach = np.maximum(forms.spring_row, 0.0) * scale[:2]  # (T, C, 2): κ_prior a⁺, δ_prior b⁺
         unit = np.linalg.norm(reach, axis=2)
-        split = np.divide(reach, unit[..., None], out=np.zeros_like(reach), where=unit[..., None] > 0)
+        split = np.divide(
+            reach, unit[..., None], out=np.zeros_like(reach), where=unit[..., None] > 0
+        )
         basis = forms.gated_basis
         normal = np.einsum("tcij,tcj->tci", basis[..., :2] * scale[:2], split)
         columns = np.stack([normal, basis[..., 2] * scale[2], basis[..., 3] * scale[3]], axis=3)

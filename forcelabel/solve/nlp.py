@@ -57,7 +57,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -209,10 +209,10 @@ def _frame_functions(shape: WindowShape, cfg: Config):
     cost = (
         s.w_root_torque * ca.sumsqr(r[0:3])
         + s.w_root_force * ca.sumsqr(r[3:6])
-        + s.w_object_torque * ca.sumsqr(r[6:9])
-        + s.w_object * ca.sumsqr(r[9:])
         + s.w_prior * ca.sumsqr(x - ca.repmat(ca.DM(s.prior_target), C, 1))
     )
+    if shape.num_residuals > 6:
+        cost = cost + s.w_object_torque * ca.sumsqr(r[6:9]) + s.w_object * ca.sumsqr(r[9:12])
     if s.w_joint_torque > 0:
         # ‖τ_joint / W‖² = ℓᵀ Q ℓ − 2 qᵀ ℓ + const, with ℓ = vec(L_h) / W point-major.
         Q = ca.SX(_joint_sparsity(shape), joint_Q)

@@ -1,0 +1,147 @@
+"""The ground calibration moves the whole static scene (plane, mesh, voxel grid) by the
+capture's height error, read from the planted points that rest on the ground plane.
+
+A still, seated synthetic body (hips and knees at 90°, feet on the floor, buttocks on a box
+seat given as a mesh or as a tight occupancy grid), lifted or lowered as a whole: the feet are
+its lowest planted points, so the calibration finds the shift, and the seat must move with the
+floor so that it stays under the buttocks (moving the plane alone left it ``dz`` away, beyond
+the contact law's ``d0`` for the validator's ``lift8``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from forcelabel.config import Config
+from forcelabel.contact_geometry import planted_ground_offset_m
+from forcelabel.geometry import GroundPlane, Scene, TriangleMesh, VoxelGrid
+from forcelabel.geometry.scene import Translated
+from forcelabel.labeling import prepare_stages
+from forcelabel.sequence import validate_sequence
+from pipelines.synthetic import Y_UP_TO_Z_UP, random_smooth_motion
+
+T = 24
+H = 0.02  # m, voxel edge of the grid seat
+HALF_WIDTH_M = 0.25
+
+
+def _box_mesh(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closed axis-aligned box, outward (counter-clockwise seen from outside) triangles."""
+    verts = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))]
+    return verts, np.array(faces)
+
+
+def seated_arrays(seat: str) -> dict:
+    """``seq.npz`` arrays of a still seated body: the lowest sole point at z = 0, a box seat
+    (``"mesh"`` or ``"voxels"``, a grid with every cell occupied) with its top at the
+    buttocks' height, under the buttocks only (the thighs' candidates are in front of it)."""
+    a = random_smooth_motion(T)
+    a["root_orient"] = np.tile(Rotation.from_matrix(Y_UP_TO_Z_UP).as_rotvec(), (T, 1))
+    pose = np.zeros((T, 69))
+    pose[:, [0, 3]] = -np.pi / 2  # hips (joints 1, 2) flexed: thighs forward
+    pose[:, [9, 12]] = np.pi / 2  # knees (joints 4, 5): shanks down
+    a["pose_body"] = pose
+    a["root_pos"] = np.tile([0.0, 0.0, 1.0], (T, 1))
+    st = prepare_stages(validate_sequence(a, "seated_probe"), Config(), None)
+    names = list(st.scene_in.names)
+    p = st.scene_in.points_W[0]
+    soles = [i for i, n in enumerate(names) if any(k in n for k in ("heel", "ball", "toe"))]
+    a["root_pos"] = a["root_pos"] - [0.0, 0.0, p[soles, 2].min()]
+    butt = p[[names.index("left_buttock"), names.index("right_buttock")]]
+    top = butt[:, 2].mean() - p[soles, 2].min()
+    y = butt[:, 1].mean()
+    lo = np.array([-HALF_WIDTH_M, y - 0.10, 0.0])
+    hi = np.array([HALF_WIDTH_M, y + 0.15, top])
+    if seat == "mesh":
+        a["scene_verts"], a["scene_faces"] = _box_mesh(lo, hi)
+    else:
+        n = np.round((hi - lo) / H).astype(int)
+        a["scene_occupancy"] = np.ones(tuple(n), dtype=bool)
+        a["scene_origin"] = np.array([lo[0], lo[1], top - n[2] * H])
+        a["scene_voxel_size"] = np.array(H)
+    return a
+
+
+def _stages(arrays: dict, dz: float = 0.0):
+    a = dict(arrays)
+    a["root_pos"] = a["root_pos"] + [0.0, 0.0, dz]
+    return prepare_stages(validate_sequence(a, f"seated_dz{dz}"), Config(), None)
+
+
+@pytest.mark.parametrize("seat", ["mesh", "voxels"])
+@pytest.mark.parametrize("dz", [0.008, -0.015])
+def test_a_shifted_capture_keeps_the_seat_under_the_buttocks(seat, dz):
+    arrays = seated_arrays(seat)
+    clean, shifted = _stages(arrays), _stages(arrays, dz)
+    names = list(clean.scene_in.names)
+    butt = [names.index("left_buttock"), names.index("right_buttock")]
+    tol = 1e-6 if seat == "mesh" else 1e-5  # the grid's field is float32
+    assert clean.ground_offset_m == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(clean.scene_in.signed_distance_m[:, butt], 0.0, atol=tol)
+    # the feet are the lowest planted points: the offset is the shift of the capture
+    assert shifted.ground_offset_m == pytest.approx(dz, abs=1e-9)
+    # and the whole scene moved with it: every point as far from it as before
+    np.testing.assert_allclose(
+        shifted.scene_in.signed_distance_m, clean.scene_in.signed_distance_m, atol=tol
+    )
+    np.testing.assert_allclose(shifted.scene_in.signed_distance_m[:, butt], 0.0, atol=tol)
+    np.testing.assert_allclose(
+        shifted.scene_in.nearest_W - clean.scene_in.nearest_W,
+        np.broadcast_to([0, 0, dz], (T, len(names), 3)),
+        atol=tol,
+    )
+    # moving the ground plane alone leaves the seat dz away from the buttocks
+    seq = validate_sequence({**arrays, "root_pos": arrays["root_pos"] + [0, 0, dz]}, "seated")
+    plane_only = Scene([GroundPlane(dz)] + list(Scene.from_sequence(seq).surfaces[1:]))
+    p_butt = shifted.scene_in.points_W[:, butt]
+    np.testing.assert_allclose(plane_only.query(p_butt).signed_distance_m, dz, atol=tol)
+
+
+def test_the_offset_reads_only_points_resting_on_the_ground_plane():
+    """A person standing on a 1 cm platform (a scene mesh): the soles rest on it, nearer to it
+    than to the plane, so they are no height error of the capture and nothing moves."""
+    a = random_smooth_motion(T)
+    a["root_orient"] = np.tile(Rotation.from_matrix(Y_UP_TO_Z_UP).as_rotvec(), (T, 1))
+    a["pose_body"] = np.zeros((T, 69))
+    a["root_pos"] = np.tile([0.0, 0.0, 1.0], (T, 1))
+    st = prepare_stages(validate_sequence(a, "standing_probe"), Config(), None)
+    soles = st.scene_in.points_W[0, [i for i, n in enumerate(st.scene_in.names) if "heel" in n]]
+    a["root_pos"] = a["root_pos"] - [0.0, 0.0, soles[:, 2].min() - 0.01]  # soles at 1 cm
+    a["scene_verts"], a["scene_faces"] = _box_mesh(
+        np.array([-1.0, -1.0, 0.0]), np.array([1.0, 1.0, 0.01])
+    )
+    st = prepare_stages(validate_sequence(a, "on_platform"), Config(), None)
+    assert st.ground_offset_m == 0.0
+    heel = [i for i, n in enumerate(st.scene_in.names) if "heel" in n]
+    assert np.abs(st.scene_in.signed_distance_m[:, heel]).min() == pytest.approx(0.0, abs=1e-6)
+    # without the mask the platform would read as a 1 cm float and move the scene into the soles
+    p, v = st.scene_in.points_W, np.zeros_like(st.scene_in.points_W)
+    assert planted_ground_offset_m(p, v, 0.0, 0.02) == pytest.approx(0.01, abs=1e-6)
+    on_ground = Scene.from_sequence(validate_sequence(a, "x")).nearest_surface(p) == 0
+    assert planted_ground_offset_m(p, v, 0.0, 0.02, on_ground) == 0.0
+
+
+def test_scene_shifted_and_translated_surfaces():
+    mesh = TriangleMesh(*_box_mesh(np.array([-0.5, -0.5, 0.0]), np.array([0.5, 0.5, 0.4])))
+    grid = VoxelGrid(np.ones((5, 5, 4), bool), np.array([2.0, 0.0, 0.0]), 0.1, outside="free")
+    scene = Scene([GroundPlane(0.0), mesh, grid])
+    assert scene.shifted(0.0) is scene
+    up = scene.shifted(0.01).shifted(-0.004)
+    assert isinstance(up.surfaces[0], GroundPlane) and up.surfaces[0].z_m == pytest.approx(0.006)
+    assert isinstance(up.surfaces[1], Translated) and up.surfaces[1].surface is mesh
+    np.testing.assert_allclose(up.surfaces[1].offset_m, [0.0, 0.0, 0.006])
+    pts = np.array([[0.0, 0.0, 0.45], [2.25, 0.25, 0.45], [1.0, 0.0, 0.02], [0.1, 0.1, 0.3]])
+    q0, q1 = scene.query(pts), up.query(pts + [0.0, 0.0, 0.006])
+    np.testing.assert_allclose(q1.signed_distance_m, q0.signed_distance_m, atol=1e-6)
+    np.testing.assert_allclose(q1.x_W, q0.x_W + [0.0, 0.0, 0.006], atol=1e-6)
+    np.testing.assert_allclose(q1.n_W, q0.n_W, atol=1e-6)
+    np.testing.assert_array_equal(scene.nearest_surface(pts), [1, 2, 0, 1])
+    np.testing.assert_array_equal(Scene([GroundPlane()]).nearest_surface(pts), [0, 0, 0, 0])
+    with pytest.raises(ValueError, match="no surface"):
+        Scene([]).nearest_surface(pts)
