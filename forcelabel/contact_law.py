@@ -222,7 +222,7 @@ def _interphys(cfg: ContactLawConfig, gated: bool, p_rel, n, v_rel, s):
         stick * ca.fabs(_norm(p_par, cfg.eps) - cfg.d0_m) * direction,  # ρ: static friction
         -slide * v_par / _norm(v_par, cfg.eps),  # μ ‖k‖: kinetic friction, −μ ‖f⊥‖ ṗ̃∥/‖ṗ̃∥‖
     )
-    return gate, basis, ca.vertcat(cfg.d0_m - d, -v_n)
+    return gate, basis, ca.vertcat(cfg.d0_m - d, -v_n), stick
 
 
 def _physpt(cfg: ContactLawConfig, gated: bool, p_rel, n, v_rel, s):
@@ -234,16 +234,17 @@ def _physpt(cfg: ContactLawConfig, gated: bool, p_rel, n, v_rel, s):
     p_par = ca.vertcat(p_rel[0], p_rel[1], 0.0)
     v_par = ca.vertcat(v_rel[0], v_rel[1], 0.0)
     basis = ca.horzcat((cfg.d0_m - z) * e_z, -v_rel[2] * e_z, -p_par, -v_par)
-    return gate, basis, ca.vertcat(cfg.d0_m - z, -v_rel[2])
+    return gate, basis, ca.vertcat(cfg.d0_m - z, -v_rel[2]), ca.SX(0.0)
 
 
 def _linear_form(cfg: ContactLawConfig, group: str, p_rel, n, v_rel, s):
-    """The law at fixed geometry, where it is linear: ``(gate, basis, spring_row)``.
+    """The law at fixed geometry, where it is linear: ``(gate, basis, spring_row, stick)``.
 
     The force on the human is ``λ = gate · basis · (κ, δ, ρ, m)`` with ``m = μ ‖k‖`` for
     InterPhys (kinetic friction grows with the normal force,
     :func:`kinetic_scales_with_normal`) or ``m = μ`` (PhysPT), and the normal scalar is
-    ``k = spring_row · (κ, δ)``. The law itself
+    ``k = spring_row · (κ, δ)``; ``stick`` is the static-friction fade ``h_s`` (1 at rest, 0
+    sliding; 0 for PhysPT, whose tangential damper acts at any speed). The law itself
     (:func:`contact_force_function`) and its reachable set (:func:`linear_form_function`, the
     convex force stage of :mod:`forcelabel.solve`) are both this one definition.
     """
@@ -272,7 +273,7 @@ def contact_force_function(
     """
     coeff = ca.SX.sym("coeff", 4)
     geometry = _symbols()
-    gate, basis, spring_row = _linear_form(cfg, group, *geometry)
+    gate, basis, spring_row, _ = _linear_form(cfg, group, *geometry)
     k = ca.dot(spring_row, coeff[0:2])
     kinetic = coeff[3] * _norm(k, cfg.eps) if kinetic_scales_with_normal(cfg) else coeff[3]
     force = gate * ca.mtimes(basis, ca.vertcat(coeff[0:3], kinetic))
@@ -297,13 +298,13 @@ def linear_form_function(
     μ for PhysPT. Exact: ``contact_force_function`` is ``gated_basis · (κ, δ, ρ, m)``.
     """
     geometry = _symbols()
-    gate, basis, spring_row = _linear_form(cfg, group, *geometry)
+    gate, basis, spring_row, stick = _linear_form(cfg, group, *geometry)
     return ca.Function(
         "contact_linear_form",
         list(geometry),
-        [gate * basis, spring_row, gate],
+        [gate * basis, spring_row, gate, stick],
         list(INPUT_NAMES[1:]),
-        ["gated_basis", "spring_row", "gate"],
+        ["gated_basis", "spring_row", "gate", "stick"],
     )
 
 

@@ -23,7 +23,10 @@ Columns of the one printed table, with the targets (a case passes when it meets 
   other scene points (buttocks, thighs, back, palms: everything but the feet) against the
   truth's ``seat_force`` (the seat's force on the human), % of body weight, ≤ 3;
 - ``hand``: total hand–object force RMSE, % of the object's weight, ≤ ``hfloor`` + 3
-  (push scenarios: reported only, in parentheses);
+  (push scenarios: reported only, in parentheses: a box sliding on the floor is explained as
+  well by a push against friction as by a smaller push against less friction, so the split of
+  its resistance between hands and floor is not in the motion; the ground's error is the same
+  newtons, so push scenarios have no ground target either, until a friction can be given);
 - ``hfloor``: the same floor for the hands: ``−(m_o (a_o − g) − box_floor_force)`` from the
   labeller's object dynamics (``obj_dyn.wrench_W``) against the truth's ``object_force``;
 - ``τ ratio``: RMSE of the per-joint torque norms ``‖τ_j‖`` (23 per frame; frame-free, so a
@@ -31,7 +34,8 @@ Columns of the one printed table, with the targets (a case passes when it meets 
   jitter, 0.6 in push scenarios);
 - ``root``: median root residual force, % of body weight, ≤ 1;
 - ``adh``: largest adhesive normal force of a scene point, N, ≤ 1;
-- ``foot``: largest force on a foot in frames where it is truly off the ground, % BW, ≤ 2;
+- ``foot``: largest force on a foot in frames where it is truly off the ground and more than
+  the law's buffer d0 above it (:data:`FOOT_OFF_CLEARANCE_M`), % BW, ≤ 2;
 - ``squeeze`` (holding scenarios): the largest ratio over frames of the summed hand normal
   force ``Σ_c max(0, λ_c · n_c)`` (``n`` the object's outward normal at each hand point,
   ``prepare_stages(...).hand_in.normal``) to ``3 m_o (g + ‖a_o‖) + 20 N`` (``a_o`` the truth's
@@ -107,6 +111,12 @@ in push scenarios; ``seat_split_pct_bw``, seated only: issue #13's seat-vs-floor
 joint torque target is per case (:func:`torque_target`), and every window must converge."""
 TORQUE_TARGET = {"exact": 0.3, "jitter": 0.5, "push": 0.6}
 """Joint-torque norm RMSE over the truth's RMS norm: exact kinematics, jittered, push."""
+FOOT_OFF_CLEARANCE_M = 0.005
+"""A foot counts as off the ground (``foot``) where the truth lifts it and its lowest sole point
+is more than this above the (calibrated) ground in the labelled kinematics: the contact law's
+buffer ``d0``. Closer, a hovering foot and a touching one differ by less than a capture's
+height error (scenario b's foot bounces 0.2–0.9 mm above the floor for 6 frames after it
+first touches down) and the load between the feet is the force criterion's choice."""
 SQUEEZE_FACTOR, SQUEEZE_MARGIN_N = 3.0, 20.0
 """Squeeze limit per frame: ``SQUEEZE_FACTOR · m_o (g + ‖a_o‖) + SQUEEZE_MARGIN_N``."""
 
@@ -217,6 +227,9 @@ def compare(labels: dict, truth: dict, stages=None) -> dict:
         mask = np.array([_is_foot_point(n, side) for n in names])
         off = ~truth["foot_contact"][:, foot]
         off[:TRIM_FRAMES] = off[-TRIM_FRAMES:] = False
+        if stages is not None and mask.any():  # and clear of the law's contact buffer
+            height = stages.scene_in.signed_distance_m[:, mask].min(axis=1)
+            off &= height > FOOT_OFF_CLEARANCE_M
         if off.any() and mask.any():
             force = np.linalg.norm(labels["lambda_s"][off][:, mask].sum(axis=1), axis=1)
             worst = max(worst, 100 * float(force.max()) / weight)
@@ -245,7 +258,7 @@ def verdict(figures: dict, scenario: str, perturbation: str) -> list[str]:
     for key, limit in TARGETS.items():
         if key not in figures:
             continue
-        if key == "hand_excess_pct_obj" and p.push:
+        if key in ("hand_excess_pct_obj", "ground_excess_pct_bw") and p.push:
             continue
         if key == "squeeze_ratio" and not p.holding:
             continue
@@ -438,9 +451,9 @@ def format_table(results: dict) -> str:
                 lines.append(_row([label] + ["-"] * (len(COLUMNS) - 2) + [f"{r['solve_s']:.1f}"])
                              + f"  FAIL {r['error'][:120]}")  # fmt: skip
                 continue
-            hand = num(r, "hand_rmse_pct_obj")
-            if p.push and hand != "-":
-                hand = f"({hand})"
+            hand, ground = num(r, "hand_rmse_pct_obj"), num(r, "ground_rmse_pct_bw")
+            if p.push:  # reported, no target (see the module docstring)
+                hand, ground = (f"({v})" if v != "-" else v for v in (hand, ground))
             squeeze = num(r, "squeeze_ratio") if p.holding else "-"
             tau = f"{r['torque_norm_ratio']:.2f}/{torque_target(scenario, pert):g}"
             status = ",".join(sorted(set(r["ipopt"])))
@@ -449,7 +462,7 @@ def format_table(results: dict) -> str:
                 _row(
                     [
                         label,
-                        num(r, "ground_rmse_pct_bw"),
+                        ground,
                         num(r, "ground_floor_pct_bw"),
                         num(r, "seat_split_pct_bw"),
                         hand,

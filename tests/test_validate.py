@@ -120,12 +120,15 @@ def test_squat_and_sway_meets_the_targets():
 
 @pytest.mark.slow
 def test_box_lift_meets_the_targets():
-    """Scenario (c), a 4 kg box lifted with hands welded to it, 2 s: the hand–object force
-    against the truth, the object's own equations, no squeeze, and every window converged."""
+    """Scenario (c), a 4 kg box lifted with hands welded to it, 2 s, as simulated and as a
+    capture would give it (0.5 mm / 0.0015 rad pose jitter; the palms 12 mm off the box): the
+    hand–object force against the truth, the object's own equations, no squeeze, and every
+    frame's solve converged."""
     pytest.importorskip("mujoco")
     from pipelines.validate import run
 
-    figures = run("c", duration_s=2.0, perturbations=["clean"])["c"]["clean"]
-    assert figures["passed"], figures["missed"]
-    assert "hand_rmse_pct_obj" in figures and "squeeze_ratio" in figures
-    assert set(figures["ipopt"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+    cases = run("c", duration_s=2.0, perturbations=["clean", "jitter_lo", "hands_off12"])["c"]
+    for perturbation, figures in cases.items():
+        assert figures["passed"], (perturbation, figures["missed"])
+        assert "hand_rmse_pct_obj" in figures and "squeeze_ratio" in figures
+        assert set(figures["ipopt"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}

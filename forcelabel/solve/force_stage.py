@@ -46,12 +46,16 @@ from forcelabel.solve.result import SolveResult
 ACTIVE_FORCE_N = 1e-4
 """A coefficient whose largest force per unit (scaled) value is below this, N, makes no force
 in that frame and is fixed at its lower bound."""
-SLIDING_FRACTION = 0.5
-"""Kinetic friction is a variable only where the law's kinetic direction factor
-``(1 − h_s) ‖ṗ̃∥‖ / ‖ṗ̃∥‖_ε`` is at least this: where the point slides (for hand contacts,
-whose kinetic friction fades out below ``v0``). Below it the factor is the sigmoid's tail, and
-a tiny kinetic direction of capture noise could only make a force with a huge normal force
-behind it (measured: a 6 kg box between flat palms labelled with a 23× squeeze)."""
+SLIDING_STICK = 0.5
+"""Kinetic friction of a human point (scene or hand) is a variable only where the point slides:
+where the law's static-friction fade ``h_s`` is at most this (the speed is at least ``v0``);
+an object sliding on the floor keeps the law's kinetic friction at any speed (a box pushed at
+a few cm/s needs it: box push (d) hand-force RMSE 5.6 → 14 % of its weight without it). At a
+human point that sticks the law's
+kinetic direction ``ṗ̃∥ / ‖ṗ̃∥‖`` is the direction of capture noise, and the solve would use it:
+measured, a 6 kg box between flat palms labelled with a 23× squeeze (kinetic friction in a
+noise direction, made large by the normal force behind it), and a seated person with 9 % of
+body weight of horizontal force between the seat and the feet (1.6 % in the truth)."""
 PAD_TO = 8
 """The QP's variable count is rounded up to a multiple of this (fewer solver builds)."""
 
@@ -204,8 +208,7 @@ def solve_forces(data: ProblemData, cfg: Config) -> SolveResult:
     targets = targets - np.einsum("tcri,tci->tr", maps, var.base_force)
     upper = var.upper.reshape(T, 3 * C)
     active = (np.abs(var.columns).max(axis=2) > ACTIVE_FORCE_N) & (var.upper > 0)
-    sliding = np.linalg.norm(var.columns[..., 2], axis=2) >= SLIDING_FRACTION * forms.gate
-    active[..., 2] &= sliding
+    active[:, : data.num_human, 2] &= forms.stick[:, : data.num_human] <= SLIDING_STICK
     active = active.reshape(T, 3 * C)
     # rows, one per point: k ≥ m / μ_max (InterPhys), k ≥ 0 (PhysPT), in v
     rows = np.zeros((T, C, C, 3))

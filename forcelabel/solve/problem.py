@@ -49,11 +49,13 @@ class LinearForms:
     gated_basis : (T, C, 3, 4) force on the human (world, N) per unit of ``(κ, δ, ρ, m)``.
     spring_row : (T, C, 2) the normal scalar ``k`` (N) per unit of ``(κ, δ)``: m, m/s.
     gate : (T, C) the law's distance gates.
+    stick : (T, C) its static-friction fades ``h_s`` (1 at rest, 0 sliding).
     """
 
     gated_basis: np.ndarray
     spring_row: np.ndarray
     gate: np.ndarray
+    stick: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -132,17 +134,19 @@ class ProblemData:
     def linear_forms(self, law: ContactLawConfig) -> LinearForms:
         """The law's linear form at every point and frame (:class:`LinearForms`)."""
         T, C = self.num_frames, self.num_points
-        basis, spring, gate = np.zeros((T, C, 3, 4)), np.zeros((T, C, 2)), np.zeros((T, C))
+        basis, spring = np.zeros((T, C, 3, 4)), np.zeros((T, C, 2))
+        gate, stick = np.zeros((T, C)), np.zeros((T, C))
         for group, points in self.groups:
             n = T * (points.stop - points.start)
             geo = self.geometry[:, points].reshape(n, GEOMETRY_WIDTH).T
-            b, k, g = linear_form_function(law, group).map(n)(
+            b, k, g, h = linear_form_function(law, group).map(n)(
                 geo[0:3], geo[3:6], geo[6:9], geo[9:12]
             )
             basis[:, points] = np.asarray(b).reshape(3, T, -1, 4).transpose(1, 2, 0, 3)
             spring[:, points] = np.asarray(k).T.reshape(T, -1, 2)
             gate[:, points] = np.asarray(g).reshape(T, -1)
-        return LinearForms(basis, spring, gate)
+            stick[:, points] = np.asarray(h).reshape(T, -1)
+        return LinearForms(basis, spring, gate, stick)
 
     def residual_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """How each point's force (the law's, world N) enters the residuals, per frame:
