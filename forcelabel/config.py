@@ -59,7 +59,10 @@ class SolverConfig:
         as the paper has them); also the canonical coefficients of a point that makes no
         force (``force_first``).
     coefficient_max : upper bounds of ``(κ, δ, ρ)`` as multiples of their priors (μ's is
-        ``mu_max``): 50 × the priors, e.g. κ ≤ 10⁶ N/m (5 kN at 5 mm).
+        ``mu_max``): κ, δ 50 × (κ ≤ 10⁶ N/m: 5 kN at 5 mm), ρ 200 × (2·10⁵ N/m). Palms that a
+        capture puts 12 mm off the box hold it by static friction alone (no spring pushes from
+        beyond d0) through a gate of 0.03 there: at 50 × the 6 kg box between flat palms (g)
+        was left 7.5 % of its weight short, at 200 × 0.0 %; nothing else changed.
     max_grip_bw : the most each hand's contact points push on the object together (their
         summed normal force), as a fraction of body weight (``force_first``): a person's grip
         or two-handed squeeze. Without it, capture noise that the law can only follow with
@@ -83,15 +86,20 @@ class SolverConfig:
         An object's torque comes from its captured rotation, twice differentiated: the
         noisiest quantity of a capture. Held strictly, the hands follow that noise by
         squeezing (they make a torque on the box only with unequal pushes from opposite
-        sides). Measured (``make validate``, ``force_first``): 1e3 (the force's weight) →
-        0.1, box lift (c) with 1.5 mm / 0.004 rad jitter: summed hand normal force 32× →
-        1.4× the squeeze limit; a 6 kg box between flat palms (g), 0.5 mm / 0.0015 rad
-        jitter: joint-torque RMSE 6.1 → 0.07 × the truth's RMS; clean runs unchanged.
-    w_joint_torque : weight of the joint torques' size (by body weight × 1 m). It alone
-        decides how a load is shared between two contacts (a squeeze between the hands costs
-        nothing else). Measured (``pipelines/validate.py``, default durations; joint-torque
+        sides). Measured (``make validate``, ``force_first``), 1e3 (the force's weight) →
+        0.1 → 0.01: box lift (c) with 1.5 mm / 0.004 rad jitter, summed hand push 32× →
+        1.05× → 0.78× the squeeze limit; a 6 kg box between flat palms (g) with 0.5 mm /
+        0.0015 rad jitter, joint-torque RMSE 6.1 → 0.07 → 0.09 × the truth's RMS; clean, the
+        same box (whose COM 6 cm off its centre needs a real torque) 0.05 → 0.05 → 0.08.
+    w_joint_torque : weight of the joint torques' size (by body weight × 1 m): minimum joint
+        effort, the criterion that settles what the root and object equations leave free (a
+        squeeze between the hands, the split between the feet or between seat and feet). The
+        force-first QP is solved exactly, so this term decides there even though it is tiny
+        next to the residuals'; for the NLP it is below IPOPT's ``tol`` (see ``ipopt``).
+        Measured with the NLP (``pipelines/validate.py``, default durations; joint-torque
         RMSE against the truth, N·m, box lift (c) / squat (a)): 1e-4 → 3.8 / 1.4; 1e-3 → 1.5
-        / 1.1; 1e-2 → 1.6 / 1.9.
+        / 1.1; 1e-2 → 1.6 / 1.9. With ``force_first`` (``make validate``, joint-torque RMSE
+        over the truth's RMS, clean): 0.02 (c), 0.05 (a).
     w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
     smooth_coefficients : which coefficients that change is penalised for (names from
         ``kappa, delta, rho, mu``). Each one couples every point's variable across frames, and
@@ -100,7 +108,11 @@ class SolverConfig:
         four 7.0 / 11.0 s, 1.4 / 2.2 N·m; ``kappa`` 4.4 / 2.4 s, 1.5 / 1.1 N·m; none 2.6 /
         2.5 s, 1.5 / 1.1 N·m. Ground and hand forces agree within 0.01 % of body weight.
     w_prior : weight of the coefficients' distance from their priors (coefficients / priors).
-        The residual weights must dominate: measured on a simulated squat, root weights 1
+        In ``force_first`` it is also the law's own distance dependence: a point near the end
+        of the gate needs a stiffer spring for the same force, so it is loaded last; 1e-5 →
+        1e-4 → 1e-3 measured the same on a, c, f and g (τ within 0.01 of the truth's RMS) and
+        the single-support foot's lift-off load 5.2 → 4.3 → 4.2 % of body weight. For the
+        NLP the residual weights must dominate: measured on a simulated squat, root weights 1
         with prior 1e-4 left 0.5–0.9 % of body weight unexplained after 100 iterations;
         1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
@@ -140,7 +152,7 @@ class SolverConfig:
 
     method: str = "force_first"
     coefficient_min: tuple = (1e-6, 1e-6, 0.0, 0.0)
-    coefficient_max: tuple = (50.0, 50.0, 50.0)
+    coefficient_max: tuple = (50.0, 50.0, 200.0)
     max_grip_bw: float = 0.5
     qp_solver: str = "daqp"
     qp_options: dict = field(default_factory=dict)
@@ -149,7 +161,7 @@ class SolverConfig:
     w_root_force: float = 1e3
     w_root_torque: float = 1e3
     w_object: float = 1e3
-    w_object_torque: float = 0.1
+    w_object_torque: float = 0.01
     w_joint_torque: float = 1e-3
     w_smooth: float = 1e-3
     smooth_coefficients: tuple = ("kappa",)

@@ -1270,19 +1270,11 @@ def scenario(sm: SimModel, name: str, duration_s: float | None = None, seed: int
         ramp = 0.3 * k  # friction builds up / fades over this time around each slide
         # ±1 per slide (+1 forward): d pushes twice, e pushes once and pulls back
         second = -1.0 if name == "e" else 1.0
-        if name == "h":  # palms on the back face near its top, fingers up
-            push = 0.08 * jitter()
+        if name in ("d", "h"):  # palms on the back face (towards the body), fingers up
+            # (h: near the top of the tall box)
+            push = (0.07 if name == "d" else 0.08) * jitter()
             y0 = st.pelvis_y - 0.17 - hy
-            hand_h = 2 * hz - 0.12
-            anchors = {
-                "left": np.array([0.1, hy, hand_h - hz]),
-                "right": np.array([-0.1, hy, hand_h - hz]),
-            }
-            hand_R = HAND_R_PUSH
-        elif name == "d":  # palms on the back face (towards the body), fingers up
-            push = 0.07 * jitter()
-            y0 = st.pelvis_y - 0.17 - hy
-            hand_h = 2 * hz - 0.14
+            hand_h = 2 * hz - (0.14 if name == "d" else 0.12)
             anchors = {
                 "left": np.array([0.1, hy, hand_h - hz]),
                 "right": np.array([-0.1, hy, hand_h - hz]),

@@ -265,10 +265,15 @@ def solve_forces(data: ProblemData, cfg: Config) -> SolveResult:
             failed.append(t)
         V[t, cols] = np.clip(x_out[:n], 0.0, upper[t, cols])
     V = V.reshape(T, C, 3)
+    if kinetic_scales_with_normal(cfg.contact_law):  # μ ≤ μ_max exactly (the rows' tolerance)
+        k = var.base_k + var.normal_unit * V[..., 0]
+        V[..., 2] = np.clip(
+            V[..., 2], 0.0, s.mu_max * np.maximum(k, 0.0) / coefficient_scales(cfg)[3]
+        )
+    # a point that makes (next to) no force takes the canonical coefficients: the lower bounds
+    V[np.linalg.norm(var.forces(V), axis=2) < ACTIVE_FORCE_N] = 0.0
     coeff = var.coefficients(V, cfg)
     force = var.forces(V)
-    idle = np.linalg.norm(force, axis=2) < ACTIVE_FORCE_N
-    coeff[idle] = _bounds(cfg)[0] * coefficient_scales(cfg)  # canonical: no force
     return SolveResult(
         coeff,
         status=["Solve_Succeeded" if not failed else f"QP_Failed in {len(failed)} frame(s)"],

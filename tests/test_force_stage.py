@@ -1,0 +1,279 @@
+"""The force-first solve on cases with known forces, built as solve inputs directly (seconds).
+
+Each case is a :class:`forcelabel.solve.ProblemData` written by hand: points on a surface with
+the law's inputs, the wrench the root (or the object) needs, and where the forces act. The
+answer follows from statics alone, so the solve must find it whatever its weights.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from forcelabel.config import Config, SolverConfig
+from forcelabel.contact_law import ContactLawConfig, evaluate
+from forcelabel.solve import ProblemData, solve_coefficients, solve_forces
+
+G = 9.81
+MASS = 70.0
+W = MASS * G
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def _geometry(distance_m, normal=UP, velocity=(0.0, 0.0, 0.0), source=(0.0, 0.0, -G)):
+    """(C, 12) law inputs of points at signed distances ``distance_m`` along ``normal``."""
+    distance_m = np.atleast_1d(np.asarray(distance_m, dtype=float))
+    rows = [np.r_[d * np.asarray(normal), normal, velocity, source] for d in distance_m]
+    return np.array(rows)
+
+
+def _standing(levers_m, distances_m, root_wrench, frames=3) -> ProblemData:
+    """Scene points only, no joints (the joint-torque term is zero), a root that needs
+    ``root_wrench`` (torque about the pelvis, force; world)."""
+    C = len(levers_m)
+    return ProblemData(
+        geometry=np.tile(_geometry(distances_m), (frames, 1, 1)),
+        lever_root_m=np.tile(np.asarray(levers_m, float), (frames, 1, 1)),
+        joint_map=np.zeros((frames, C, 3, 69)),
+        tau_id=np.tile(np.r_[np.zeros(69), root_wrench], (frames, 1)),
+        obj_wrench=np.zeros((frames, 6)),
+        lever_obj_m=np.zeros((frames, 0, 3)),
+        weight_N=W,
+        obj_weight_N=1.0,
+        num_scene=C,
+        num_hand=0,
+        has_object=False,
+    )
+
+
+def _law_forces(data: ProblemData, coeff: np.ndarray, law: ContactLawConfig) -> np.ndarray:
+    geo = data.geometry
+    out = np.zeros(geo.shape[:2] + (3,))
+    for group, points in data.groups:
+        g = geo[:, points]
+        out[:, points] = evaluate(
+            law, coeff[:, points], g[..., 0:3], g[..., 3:6], g[..., 6:9], g[..., 9:12], group
+        )[0]
+    return out
+
+
+def test_two_feet_share_the_load_by_their_centre_of_pressure():
+    """Two points 0.2 m apart under a pelvis 0.9 m up; the root needs m g up and the moment of
+    a centre of pressure 5 cm towards the second: it carries 3/4 of the weight, the first 1/4."""
+    levers = [(-0.1, 0.0, -0.9), (0.1, 0.0, -0.9)]
+    torque = np.cross(levers[0], [0, 0, 0.25 * W]) + np.cross(levers[1], [0, 0, 0.75 * W])
+    data = _standing(levers, [0.0, 0.0], np.r_[torque, 0.0, 0.0, W])
+    result = solve_forces(data, Config())
+    assert result.converged
+    np.testing.assert_allclose(result.forces_N[:, :, 2], [[0.25 * W, 0.75 * W]] * 3, atol=1e-3 * W)
+    np.testing.assert_allclose(result.forces_N[:, :, :2], 0.0, atol=1e-3 * W)
+
+
+def test_a_point_beyond_the_gate_carries_nothing_and_takes_the_canonical_coefficients():
+    """Single support: one sole on the ground, the other 5 cm up (beyond d0 + the gate's 2.8
+    cm): the first carries m g, the second exactly nothing, with the lower bounds as its
+    coefficients (the documented canonical value of a point that makes no force)."""
+    cfg = Config()
+    data = _standing([(0.0, 0.0, -0.9), (0.2, 0.0, -0.85)], [0.0, 0.05], np.r_[0, 0, 0, 0, 0, W])
+    result = solve_forces(data, cfg)
+    assert result.converged
+    np.testing.assert_allclose(result.forces_N[:, 0], [[0.0, 0.0, W]] * 3, atol=1e-3 * W)
+    assert np.abs(result.forces_N[:, 1]).max() < 1e-9
+    s = cfg.solver
+    canonical = np.asarray(s.coefficient_min) * [s.kappa_prior, s.delta_prior, s.rho_prior, 0.0]
+    np.testing.assert_array_equal(result.coeff[:, 1], np.broadcast_to(canonical, (3, 4)))
+
+
+def test_box_resting_on_the_floor_is_carried_by_its_floor_points():
+    """A 10 kg box at rest on four floor points, the hands 0.4 m away: the four carry its
+    weight equally (by symmetry), the hands nothing, and the body's root nothing of it."""
+    m_o, frames = 10.0, 3
+    corners = np.array([(x, y, -0.2) for x in (-0.15, 0.15) for y in (-0.1, 0.1)])
+    geometry = np.concatenate([_geometry([0.0]), _geometry([0.4, 0.4]), _geometry([0.0] * 4)])
+    data = ProblemData(
+        geometry=np.tile(geometry, (frames, 1, 1)),
+        lever_root_m=np.tile([(0.0, 0.0, -0.9), (0.3, 0.2, 0.0), (-0.3, 0.2, 0.0)], (frames, 1, 1)),
+        joint_map=np.zeros((frames, 3, 3, 69)),
+        tau_id=np.tile(np.r_[np.zeros(72), 0.0, 0.0, W], (frames, 1)),
+        obj_wrench=np.tile(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, m_o * G], (frames, 1)),
+        lever_obj_m=np.tile(np.concatenate([[(0.15, 0.0, 0.0), (-0.15, 0.0, 0.0)], corners]),
+                            (frames, 1, 1)),
+        weight_N=W,
+        obj_weight_N=m_o * G,
+        num_scene=1,
+        num_hand=2,
+        has_object=True,
+        num_obj_scene=4,
+        hand_side=np.array([0, 1]),
+    )  # fmt: skip
+    result = solve_forces(data, Config())
+    assert result.converged
+    np.testing.assert_allclose(result.forces_N[:, 3:, 2], m_o * G / 4, rtol=1e-3)
+    assert np.abs(result.forces_N[:, 1:3]).max() < 1e-9
+    np.testing.assert_allclose(result.forces_N[:, 0, 2], W, rtol=1e-3)
+
+
+@pytest.mark.parametrize("model", ["interphys", "physpt"])
+def test_the_law_at_the_solved_coefficients_gives_back_the_settled_forces(model):
+    """Random geometry for every contact group (touching, sliding, moving away, beyond the
+    gate) and random demands: the forces the QP settles are the law's at the coefficients it
+    returns (what a label file's A, B reproduce through :mod:`forcelabel.contact_law`), the
+    coefficients are in their bounds, and nothing pulls (beyond the 1e-4 N the lower bounds
+    κ, δ > 0 make at a point above d0)."""
+    rng = np.random.default_rng(7)
+    T, Cs, Co, Cos = 4, 5, 4, 3
+    C, H = Cs + Co + Cos, Cs + Co
+    normal = rng.normal(size=(T, C, 3))
+    normal /= np.linalg.norm(normal, axis=2, keepdims=True)
+    distance = rng.uniform(-0.004, 0.02, (T, C))
+    tangent = np.cross(normal, rng.normal(size=(T, C, 3)))
+    p_rel = distance[..., None] * normal + 1e-4 * tangent
+    velocity = rng.normal(0.0, 0.08, (T, C, 3))
+    source = rng.normal(0.0, 3.0, (T, C, 3))
+    data = ProblemData(
+        geometry=np.concatenate([p_rel, normal, velocity, source], axis=2),
+        lever_root_m=rng.normal(0.0, 0.5, (T, H, 3)),
+        joint_map=rng.normal(0.0, 0.3, (T, H, 3, 69)),
+        tau_id=rng.normal(0.0, 0.2 * W, (T, 75)),
+        obj_wrench=rng.normal(0.0, 30.0, (T, 6)),
+        lever_obj_m=rng.normal(0.0, 0.2, (T, Co + Cos, 3)),
+        weight_N=W,
+        obj_weight_N=50.0,
+        num_scene=Cs,
+        num_hand=Co,
+        has_object=True,
+        num_obj_scene=Cos,
+        hand_side=np.array([0, 0, 1, 1]),
+    )
+    cfg = Config(contact_law=ContactLawConfig(model=model))
+    result = solve_forces(data, cfg)
+    assert result.converged
+    law = _law_forces(data, result.coeff, cfg.contact_law)
+    assert np.abs(result.forces_N).max() > 1.0  # some points do push
+    np.testing.assert_allclose(law, result.forces_N, atol=1e-6)
+    s = cfg.solver
+    priors = np.array([s.kappa_prior, s.delta_prior, s.rho_prior, s.mu_prior])
+    lower = np.asarray(s.coefficient_min) * priors
+    assert np.all(result.coeff >= lower - 1e-9)
+    assert np.all(result.coeff[..., :3] <= np.asarray(s.coefficient_max) * priors[:3] + 1e-6)
+    assert np.all(result.coeff[..., 3] <= s.mu_max + 1e-9)
+    pushes = np.einsum("tci,tci->tc", law, normal if model == "interphys" else UP[None, None])
+    assert pushes.min() > -1e-3
+
+
+def test_each_hand_pushes_at_most_its_grip_limit():
+    """Two hand points on opposite faces of a box whose equations (wrongly, as capture noise
+    would) ask for a torque only unequal pushes can make: the summed push of each hand stays
+    at ``max_grip_bw`` of body weight, and the rest is left in the object's residual."""
+    T = 2
+    geometry = np.concatenate([_geometry([0.0], normal=(-1.0, 0, 0)),
+                               _geometry([0.0], normal=(1.0, 0, 0))])  # fmt: skip
+    limit = 0.05
+    data = ProblemData(
+        geometry=np.tile(geometry, (T, 1, 1)),
+        lever_root_m=np.tile([(0.2, 0.3, 0.3), (-0.2, 0.3, 0.3)], (T, 1, 1)),
+        joint_map=np.zeros((T, 2, 3, 69)),
+        tau_id=np.zeros((T, 75)),
+        obj_wrench=np.tile(np.r_[0.0, 0.0, 500.0, 0.0, 0.0, 0.0], (T, 1)),
+        lever_obj_m=np.tile([(-0.15, -0.1, 0.0), (0.15, 0.1, 0.0)], (T, 1, 1)),
+        weight_N=W,
+        obj_weight_N=40.0,
+        num_scene=0,
+        num_hand=2,
+        has_object=True,
+        hand_side=np.array([0, 1]),
+    )
+    cfg = Config(solver=SolverConfig(max_grip_bw=limit, w_object_torque=1e3))
+    result = solve_forces(data, cfg)
+    assert result.converged
+    normal = np.array([[-1.0, 0, 0], [1.0, 0, 0]])  # the object's, outward: pushes on the hand
+    pushes = np.einsum("tci,ci->tc", result.forces_N, normal)
+    assert pushes.max() == pytest.approx(limit * W, rel=1e-3)
+
+
+def test_force_first_and_the_nlp_agree_on_a_person_standing():
+    """The two methods on the same 20 standing frames: the same ground force (to 0.1 % of body
+    weight) and root residuals below 0.1 % of it (the NLP is the paper's formulation)."""
+    from forcelabel.labeling import label_sequence
+    from tests.test_contact_geometry import standing_on_ground
+
+    seq, body, _ = standing_on_ground(20)
+    first = label_sequence(seq, Config())
+    nlp = label_sequence(seq, Config(solver=SolverConfig(method="nlp")))
+    weight = body.total_mass_kg * G
+    np.testing.assert_allclose(
+        first.arrays["lambda_s"].sum(1), nlp.arrays["lambda_s"].sum(1), atol=1e-3 * weight
+    )
+    for labels in (first, nlp):
+        assert labels.quality["root_force_pct_bw_median"] < 0.1 and labels.quality["converged"]
+    assert first.meta["solver"]["method"] == "force_first"
+    assert first.meta["solver"]["law_misfit_N_max"] < 1e-6
+
+
+def test_solve_coefficients_dispatches_on_the_method():
+    data = _standing([(0.0, 0.0, -0.9)], [0.0], np.r_[0, 0, 0, 0, 0, W], frames=4)
+    assert solve_coefficients(data, Config()).method == "force_first"
+    nlp = Config(solver=SolverConfig(method="nlp", window_frames=4))
+    assert solve_coefficients(data, nlp).method == "nlp"
+    with pytest.raises(ValueError, match="method"):
+        SolverConfig(method="magic")
+
+
+def test_force_first_equals_the_straightforward_nlp_on_a_few_frames():
+    """The oracle: the straightforward NLP (all 75 rows, τ as variables, the law substituted,
+    IPOPT; :mod:`forcelabel.solve.reference`) with the same weights on 4 standing frames.
+    Both minimise the same cost over the same law, so their forces agree: the total and each
+    foot's to 0.5 % of body weight, every point's to 1 %."""
+    from forcelabel.labeling import label_sequence, prepare_stages
+    from forcelabel.solve.reference import straightforward_solve
+    from tests.test_contact_geometry import standing_on_ground
+
+    seq, body, _ = standing_on_ground(11)
+    cfg = Config()
+    labels = label_sequence(seq, cfg)
+    frames = slice(4, 8)  # away from the ends, where the filter is off-centre
+    reference = straightforward_solve(prepare_stages(seq, cfg, None), cfg, 8)
+    assert reference.status == "Solve_Succeeded"
+    weight = body.total_mass_kg * G
+    ours, theirs = labels.arrays["lambda_s"][frames], reference.forces["scene"][frames]
+    names = labels.arrays["names_s"]
+    np.testing.assert_allclose(ours.sum(1), theirs.sum(1), atol=5e-3 * weight)
+    for side in ("left", "right"):
+        foot = np.array([n.startswith(side) and ("heel" in n or "ball" in n or "toe" in n)
+                         for n in names])  # fmt: skip
+        np.testing.assert_allclose(ours[:, foot].sum(1), theirs[:, foot].sum(1), atol=5e-3 * weight)
+    np.testing.assert_allclose(ours, theirs, atol=1e-2 * weight)
+
+
+def test_leaning_on_a_wall_is_held_by_the_wall_and_the_foot_friction():
+    """A person leaning back against a wall: one sole on the floor (normal +z, its static
+    friction along +y, the body's required force), the back on a wall behind (normal +y). The
+    root's force along y and z and its moment about x fix the three forces — the floor's
+    push, its friction and the wall's push — so the solve must find the ones that made them."""
+    levers = np.array([(0.0, 0.25, -0.9), (0.0, -0.15, 0.45)])  # sole, back; from the pelvis
+    sole, wall = np.array([0.0, 0.04 * W, W]), np.array([0.0, 0.03 * W, 0.0])
+    root = np.r_[np.cross(levers[0], sole) + np.cross(levers[1], wall), sole + wall]
+    frames = 3
+    geometry = np.concatenate(
+        [
+            _geometry([0.0], source=(0.0, 0.07 * G, G)),
+            _geometry([0.0], normal=(0.0, 1.0, 0.0), source=(0.0, G, 0.0)),  # no wall friction
+        ]
+    )
+    data = ProblemData(
+        geometry=np.tile(geometry, (frames, 1, 1)),
+        lever_root_m=np.tile(levers, (frames, 1, 1)),
+        joint_map=np.zeros((frames, 2, 3, 69)),
+        tau_id=np.tile(np.r_[np.zeros(69), root], (frames, 1)),
+        obj_wrench=np.zeros((frames, 6)),
+        lever_obj_m=np.zeros((frames, 0, 3)),
+        weight_N=W,
+        obj_weight_N=1.0,
+        num_scene=2,
+        num_hand=0,
+        has_object=False,
+    )
+    result = solve_forces(data, Config())
+    assert result.converged
+    np.testing.assert_allclose(result.forces_N[:, 0], [sole] * frames, atol=1e-3 * W)
+    np.testing.assert_allclose(result.forces_N[:, 1], [wall] * frames, atol=1e-3 * W)
