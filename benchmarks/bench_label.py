@@ -2,9 +2,9 @@
 
 Each run is a fresh ``python -m forcelabel.cli label --dataset sample`` process writing into a
 fresh folder, timed from start to exit: reading and planning, worker start-up, **every solver
-build** (CasADi + IPOPT, once per window shape per worker process: a built solver cannot be
-shared between processes, so 2 jobs build it twice, side by side), the solves, the shard
-writes and the index. The full benchmark labels the sample's four small-box sequences (304
+build** (the force stage's QP solver, about 1 ms, once per QP size per worker process: a
+built solver cannot be shared between processes), the solves, the shard writes and the
+index. The full benchmark labels the sample's four small-box sequences (304
 frames, one window shape, so each worker builds one solver; the two large-box pushes have
 another shape, whose build would be most of their cost). ``quick`` labels the two shortest (61 + 76
 frames), the smallest subset that gives both workers a sequence. Scaling efficiency =

@@ -31,7 +31,7 @@ from forcelabel.solve.reference import straightforward_solve
 from pipelines.synthetic import standing_motion, write_npz
 
 TARGET_FPS = {"standing": 100.0, "box lift": 300.0, "box lift, jitter": 100.0}
-"""frames/s/core the issue asks of each (#4: standing; #13: the box lift, clean and jittered)."""
+"""frames/s/core the issue asks of each (#4: standing; #8: the box lift, clean and jittered)."""
 BASELINE_FRAMES = 10
 
 

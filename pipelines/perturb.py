@@ -1,4 +1,4 @@
-"""Capture-like perturbations of a ``seq.npz`` (issue #13): what a labeller is given, changed.
+"""Capture-like perturbations of a ``seq.npz`` (issue #8): what a labeller is given, changed.
 
 Each perturbation is a function ``(seq_arrays: dict, rng: numpy.random.Generator) -> dict``
 that returns a **new** dict of ``seq.npz`` arrays (``shared/spec/seq_npz.md``; the input is

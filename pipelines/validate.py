@@ -1,4 +1,4 @@
-"""`make validate`: the labeller against MuJoCo simulations with known forces (issues #4, #13).
+"""`make validate`: the labeller against MuJoCo simulations with known forces (issues #4, #8).
 
 Each scenario of :mod:`pipelines.simulate` is simulated **once** (cached under ``--out``), then
 labelled under every capture-like perturbation of :mod:`pipelines.perturb` (the truth stays,
@@ -107,7 +107,7 @@ TARGETS = {
 }
 """Upper limits of figures of :func:`compare` (``ground_excess_pct_bw`` = ground RMSE − Newton
 floor, seated: the total's RMSE − floor; ``hand_excess_pct_obj`` = hand RMSE − hand floor, not
-in push scenarios; ``seat_split_pct_bw``, seated only: issue #13's seat-vs-floor split); the
+in push scenarios; ``seat_split_pct_bw``, seated only: issue #8's seat-vs-floor split); the
 joint torque target is per case (:func:`torque_target`), and every window must converge."""
 TORQUE_TARGET = {"exact": 0.3, "jitter": 0.5, "push": 0.6}
 """Joint-torque norm RMSE over the truth's RMS norm: exact kinematics, jittered, push."""

@@ -1,4 +1,4 @@
-"""The capture-like perturbations of the validation set (:mod:`pipelines.perturb`, issue #13)."""
+"""The capture-like perturbations of the validation set (:mod:`pipelines.perturb`, issue #8)."""
 
 from __future__ import annotations
 

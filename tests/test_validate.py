@@ -1,4 +1,4 @@
-"""The solver against a MuJoCo simulation with known forces (issues #4, #13 targets), in CI.
+"""The solver against a MuJoCo simulation with known forces (issues #4, #8 targets), in CI.
 
 Scenario (a), squat and sway in double support, at 2 s (the shortest plan the simulation
 allows): simulated with our exact body, labelled by ``forcelabel``, compared with the truth.
