@@ -117,7 +117,8 @@ class SolverConfig:
         1e3 with prior 1e-5 and smoothness 1e-3: 0.004 % after 21–26 iterations.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
     prior_target : where the prior term pulls each coefficient ``(κ, δ, ρ, μ)``, as a multiple
-        of its prior (the priors stay the variables' scales). By default every coefficient is
+        of its prior (the priors stay the variables' scales); NLP only (``force_first``
+        pulls to the lower bounds and refuses another target). By default every coefficient is
         pulled to 0, so a force exists only where the motion needs it: at its prior, κ alone
         made 200 N at a touching point (κ·d0, d0 = 1 cm) and ρ 10 N of static friction (ρ·d0),
         and keeping such a force was cheaper for the solve than the joint torques of carrying
@@ -193,6 +194,12 @@ class SolverConfig:
         if self.method not in SOLVE_METHODS:
             raise ValueError(
                 f"config [solver]: method must be one of {SOLVE_METHODS}, got {self.method!r}"
+            )
+        if self.method == "force_first" and any(float(v) != 0.0 for v in self.prior_target):
+            raise ValueError(
+                "config [solver]: prior_target is the NLP's (method = \"nlp\"); the force-first "
+                "solve pulls every coefficient to its lower bound, got "
+                f"{list(self.prior_target)}"
             )
         low, high = tuple(float(v) for v in self.coefficient_min), tuple(
             float(v) for v in self.coefficient_max

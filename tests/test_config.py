@@ -42,3 +42,11 @@ def test_bad_config_is_a_clear_error(tmp_path, text, word):
     with pytest.raises(ValueError, match=word) as err:
         Config.from_toml(path)
     assert "bad.toml" in str(err.value)
+
+
+def test_the_force_first_solve_refuses_an_nlp_only_prior_target():
+    from forcelabel.config import SolverConfig
+
+    with pytest.raises(ValueError, match="prior_target"):
+        SolverConfig(prior_target=(1.0, 0.0, 0.0, 0.0))
+    assert SolverConfig(method="nlp", prior_target=(1.0, 0.0, 0.0, 0.0)).prior_target[0] == 1.0

@@ -3,29 +3,33 @@
 At a frame's fixed geometry the contact law is linear (:func:`forcelabel.contact_law.
 linear_form_function`): point c's force on the human is ``λ_c = B_c z_c`` with
 ``z_c = (κ, δ, ρ, m)``, ``m = μ ‖k‖`` (InterPhys) or ``μ`` (PhysPT), and its normal scalar is
-``k_c = s_c · (κ, δ)``. So the set of forces the law can make, with the coefficients in their
-bounds, is a polyhedron, and the force distribution over it is a convex QP per frame in the
-scaled coefficients ``x = z / scale``:
+``k_c = s_c · (κ, δ)``. So the forces the law can make with the coefficients in their bounds
+form a polyhedron, and the force distribution over it is a convex QP per frame in the
+variables of :class:`StageVariables` (``v = (y, ρ', m')`` per point, κ and δ merged):
 
-    min  w_rf ‖r_root,force / W‖² + w_rt ‖r_root,torque / (W·1 m)‖² + w_obj ‖r_obj / W_obj‖²
-         + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖x − x̄‖²
-    s.t. lower ≤ x ≤ upper,   k_c ≥ m_c / μ_max  (μ ≤ μ_max, hence k ≥ 0: no pull)
+    min  w_rf ‖r_root,force / W‖² + w_rt ‖r_root,torque / (W·1 m)‖²
+         + w_obj ‖r_obj,force / W_obj‖² + w_obj,t ‖r_obj,torque / (W_obj·1 m)‖²
+         + w_τ ‖τ_joint / (W·1 m)‖² + w_prior ‖v‖²
+    s.t. 0 ≤ v ≤ upper,   k_c ≥ m_c / μ_max  (μ ≤ μ_max, hence k ≥ 0: no pull),
+         Σ_{c ∈ hand} gate_c k_c ≤ max_grip_bw · W  (each hand's summed push)
 
-with the residuals of :meth:`forcelabel.solve.problem.ProblemData.residual_maps`, the same
-weights as the NLP (:class:`forcelabel.config.SolverConfig`). Minimum joint effort settles
+with the residuals of :meth:`forcelabel.solve.problem.ProblemData.residual_maps` and the
+weights of :class:`forcelabel.config.SolverConfig` (the NLP's). Minimum joint effort settles
 what the root and object equations leave free (a squeeze between the hands, the split between
-the feet); the coefficient prior is the law's own distance dependence (a point near the end
-of the gate needs a stiffer spring for the same force, so it is loaded last). The
-coefficients then follow from ``z`` exactly (``μ = m / ‖k‖``), and the law evaluated at them
+the feet); the prior is the law's own distance dependence (a point near the end of the gate
+needs a stiffer spring for the same force, so it is loaded last). The coefficients then follow
+from ``v`` exactly (``μ = m / ‖k‖``), and the law evaluated at them
 (:func:`forcelabel.contact_law.evaluate`) gives back the QP's forces.
 
-Columns of ``B`` below :data:`ACTIVE_FORCE_N` (a point beyond the gate, a damper with no
-normal speed, kinetic friction of a point that sticks) make no force: they stay at their
-lower bound and leave the QP, which is padded to a fixed size so that one built solver serves
-every frame. Points that make no force take the canonical coefficients (the lower bounds).
+A variable whose force per unit is below :data:`ACTIVE_FORCE_N` (a point beyond the gate, a
+damper with no normal speed) and the kinetic friction of a human point that does not slide
+(:data:`SLIDING_STICK`) stay at 0 and leave the QP, which is padded to a fixed size so that
+one built solver serves every frame. Points that make no force take the canonical
+coefficients, the lower bounds.
 
-Solver: DAQP (a dual active-set QP solver shipped with CasADi) through ``conic``, called
-frame by frame through a CasADi function buffer (numpy memory passed without conversion).
+Solver: DAQP (a dual active-set QP solver shipped with CasADi) through ``conic``, called frame
+by frame through a CasADi function buffer (numpy memory passed without conversion); every
+solution is checked against its KKT conditions (:func:`_kkt_holds`).
 """
 
 from __future__ import annotations
@@ -48,14 +52,14 @@ ACTIVE_FORCE_N = 1e-4
 in that frame and is fixed at its lower bound."""
 SLIDING_STICK = 0.5
 """Kinetic friction of a human point (scene or hand) is a variable only where the point slides:
-where the law's static-friction fade ``h_s`` is at most this (the speed is at least ``v0``);
-an object sliding on the floor keeps the law's kinetic friction at any speed (a box pushed at
-a few cm/s needs it: box push (d) hand-force RMSE 5.6 → 14 % of its weight without it). At a
-human point that sticks the law's
-kinetic direction ``ṗ̃∥ / ‖ṗ̃∥‖`` is the direction of capture noise, and the solve would use it:
-measured, a 6 kg box between flat palms labelled with a 23× squeeze (kinetic friction in a
-noise direction, made large by the normal force behind it), and a seated person with 9 % of
-body weight of horizontal force between the seat and the feet (1.6 % in the truth)."""
+where the law's static-friction fade ``h_s`` is at most this (its speed is at least ``v0``).
+At a human point that sticks, the law's kinetic direction ``ṗ̃∥ / ‖ṗ̃∥‖`` is the direction of
+capture noise, and the solve would use it: measured, a 6 kg box between flat palms labelled
+with a 23× squeeze (kinetic friction in a noise direction, made large by the normal force
+behind it) and a seated person with 9 % of body weight of horizontal force between the seat
+and the feet (3 % in the truth). An object sliding on the floor keeps the law's kinetic
+friction at any speed: a box pushed at a few cm/s needs it (box push (d): hand-force RMSE 5.6
+→ 14 % of its weight without it)."""
 PAD_TO = 8
 """The QP's variable count is rounded up to a multiple of this (fewer solver builds)."""
 
@@ -196,6 +200,70 @@ def _grip_rows(data: ProblemData, var: StageVariables, forms, limit_N: float):
     return rows.reshape(T, 2, 3 * C), limit
 
 
+class _FrameQP:
+    """One built dense QP of ``width`` variables and ``num_rows`` rows, and the numpy arrays
+    CasADi reads its inputs from and writes its outputs to (through a function buffer: no
+    conversions). A frame's ``n`` free variables come first; the rest are padding (decoupled,
+    unconstrained, at 0)."""
+
+    def __init__(self, width: int, num_rows: int, cfg: Config):
+        s = cfg.solver
+        start = time.perf_counter()
+        qp = _qp_solver(width, num_rows, s.qp_solver, json.dumps(s.qp_options, sort_keys=True))
+        self.build_s = time.perf_counter() - start
+        self.H, self.g = np.zeros((width, width)), np.zeros(width)
+        self.A = np.zeros((width, num_rows))  # column-major (rows, width): CasADi's layout
+        self.lba, self.uba = np.zeros(num_rows), np.zeros(num_rows)
+        self.lbx, self.ubx = np.zeros(width), np.zeros(width)
+        self.x, self.lam_a, self.lam_x = np.zeros(width), np.zeros(num_rows), np.zeros(width)
+        # x0 and λ_x0, λ_a0 (unused by DAQP) and the cost: CasADi holds raw pointers into
+        # every one of these arrays, so each must live as long as the buffer
+        self._start_x, self._start_a, self._cost = np.zeros(width), np.zeros(num_rows), np.zeros(1)
+        self._buffer, self._evaluate = qp.buffer()
+        inputs = (self.H, self.g, self.A, self.lba, self.uba, self.lbx, self.ubx, self._start_x,
+                  self._start_x, self._start_a)  # fmt: skip
+        for i, array in enumerate(inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate((self.x, self._cost, self.lam_a, self.lam_x)):
+            self._buffer.set_res(i, memoryview(array))
+
+    def solve(self, R, target, rows, lba, uba, upper, prior: float) -> tuple[np.ndarray, bool]:
+        """``min ‖R v − target‖² + prior ‖v‖², lba ≤ rows v ≤ uba, 0 ≤ v ≤ upper`` for the
+        ``n`` free variables (``R`` (rows, n), ``rows`` (num_rows, n)): the solution (n,),
+        clipped to its bounds, and whether it met the KKT conditions."""
+        n = R.shape[1]
+        free, pad = slice(0, n), slice(n, None)
+        self.H[:] = 0.0
+        self.H[free, free] = 2.0 * (R.T @ R)
+        padding = np.ones(self.H.shape[0] - n)  # decoupled, unconstrained: stays at 0
+        self.H[np.diag_indices(self.H.shape[0])] += np.r_[np.full(n, 2.0 * prior), padding]
+        self.g[:] = 0.0
+        self.g[free] = -2.0 * (R.T @ target)
+        self.A[:] = 0.0
+        self.A[free] = rows.T
+        self.lba[:], self.uba[:] = lba, uba
+        self.lbx[free], self.ubx[free] = 0.0, upper
+        self.lbx[pad], self.ubx[pad] = -np.inf, np.inf
+        self._evaluate()
+        ok = _kkt_holds(self.H, self.g, self.A.T, self.lba, self.uba, self.lbx, self.ubx,
+                        self.x, self.lam_a, self.lam_x)  # fmt: skip
+        return np.clip(self.x[free], 0.0, upper), ok
+
+
+def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config):
+    """Rows (T, C, 3C) and their lower bounds (T, C), one per point: ``k ≥ m / μ_max``
+    (InterPhys) or ``k ≥ 0`` (PhysPT) in the variables ``v``; −inf where neither the normal
+    nor the kinetic variable is free."""
+    T, C = var.base_k.shape
+    rows = np.zeros((T, C, C, 3))
+    index = np.arange(C)
+    rows[:, index, index, 0] = var.normal_unit
+    if kinetic_scales_with_normal(cfg.contact_law):
+        rows[:, index, index, 2] = -coefficient_scales(cfg)[3] / cfg.solver.mu_max
+    has_row = active[..., (0, 2)].any(axis=2)
+    return rows.reshape(T, C, 3 * C), np.where(has_row, -var.base_k, -np.inf)
+
+
 def solve_forces(data: ProblemData, cfg: Config) -> SolveResult:
     """Solve every frame's force QP (see the module docstring)."""
     start_time = time.perf_counter()
@@ -206,83 +274,43 @@ def solve_forces(data: ProblemData, cfg: Config) -> SolveResult:
     maps, targets = _weighted_rows(data, cfg)
     R = np.matmul(maps, var.columns).transpose(0, 2, 1, 3).reshape(T, maps.shape[2], 3 * C)
     targets = targets - np.einsum("tcri,tci->tr", maps, var.base_force)
-    upper = var.upper.reshape(T, 3 * C)
     active = (np.abs(var.columns).max(axis=2) > ACTIVE_FORCE_N) & (var.upper > 0)
     active[:, : data.num_human, 2] &= forms.stick[:, : data.num_human] <= SLIDING_STICK
-    active = active.reshape(T, 3 * C)
-    # rows, one per point: k ≥ m / μ_max (InterPhys), k ≥ 0 (PhysPT), in v
-    rows = np.zeros((T, C, C, 3))
-    index = np.arange(C)
-    rows[:, index, index, 0] = var.normal_unit
-    if kinetic_scales_with_normal(cfg.contact_law):
-        rows[:, index, index, 2] = -coefficient_scales(cfg)[3] / s.mu_max if s.mu_max > 0 else 0
-    rows = rows.reshape(T, C, 3 * C)
-    has_row = active.reshape(T, C, 3)[..., (0, 2)].any(axis=2)  # (T, C)
+    if s.mu_max <= 0:
+        active[..., 2] = False
+    law_rows, law_lower = _law_rows(var, active, cfg)
     grip_rows, grip_limit = _grip_rows(data, var, forms, s.max_grip_bw * data.weight_N)
-    rows = np.concatenate([rows, grip_rows], axis=1)
-    num_rows = rows.shape[1]
-    prior = s.w_prior
-    width = max(1, int(active.sum(axis=1).max()))
-    width = PAD_TO * -(-width // PAD_TO)
-    build_start = time.perf_counter()
-    qp = _qp_solver(width, num_rows, s.qp_solver, json.dumps(s.qp_options, sort_keys=True))
-    build_s = time.perf_counter() - build_start
-    buffer, evaluate = qp.buffer()
-    H = np.zeros((width, width))
-    g = np.zeros(width)
-    A = np.zeros((width, num_rows))  # column-major (rows, width): CasADi's layout
-    lba, uba = np.zeros(num_rows), np.full(num_rows, np.inf)
-    lbx, ubx = np.zeros(width), np.zeros(width)
-    x_out, cost, lam_a, lam_x = np.zeros(width), np.zeros(1), np.zeros(num_rows), np.zeros(width)
-    zeros_w, zeros_c = np.zeros(width), np.zeros(num_rows)
-    for i, array in enumerate((H, g, A, lba, uba, lbx, ubx, zeros_w, zeros_w, zeros_c)):
-        buffer.set_arg(i, memoryview(array))
-    for i, array in enumerate((x_out, cost, lam_a, lam_x)):
-        buffer.set_res(i, memoryview(array))
+    rows = np.concatenate([law_rows, grip_rows], axis=1)
+    lower = np.concatenate([law_lower, np.full((T, 2), -np.inf)], axis=1)
+    upper_rows = np.concatenate([np.full((T, C), np.inf), grip_limit], axis=1)
+    active, upper = active.reshape(T, 3 * C), var.upper.reshape(T, 3 * C)
+    width = PAD_TO * -(-max(1, int(active.sum(axis=1).max())) // PAD_TO)
+    qp = _FrameQP(width, rows.shape[1], cfg)
     V = np.zeros((T, 3 * C))
-    diagonal = np.arange(width)
     failed = []
     for t in range(T):
         cols = np.flatnonzero(active[t])
-        n = cols.size
-        Rt = R[t][:, cols]
-        H[:] = 0.0
-        H[:n, :n] = 2.0 * (Rt.T @ Rt)
-        H[diagonal[:n], diagonal[:n]] += 2.0 * prior
-        H[diagonal[n:], diagonal[n:]] = 1.0
-        g[:] = 0.0
-        g[:n] = -2.0 * (Rt.T @ targets[t])
-        A[:] = 0.0
-        A[:n] = rows[t][:, cols].T
-        lba[:C] = np.where(has_row[t], -var.base_k[t], -np.inf)
-        lba[C:] = -np.inf
-        uba[C:] = grip_limit[t]
-        lbx[:] = -np.inf
-        ubx[:] = np.inf
-        lbx[:n], ubx[:n] = 0.0, upper[t, cols]
-        evaluate()
-        if not _kkt_holds(H, g, A.T, lba, uba, lbx, ubx, x_out, lam_a, lam_x):
+        V[t, cols], ok = qp.solve(
+            R[t][:, cols], targets[t], rows[t][:, cols], lower[t], upper_rows[t],
+            upper[t, cols], s.w_prior,
+        )  # fmt: skip
+        if not ok:
             failed.append(t)
-        V[t, cols] = np.clip(x_out[:n], 0.0, upper[t, cols])
     V = V.reshape(T, C, 3)
-    if kinetic_scales_with_normal(cfg.contact_law):  # μ ≤ μ_max exactly (the rows' tolerance)
+    if kinetic_scales_with_normal(cfg.contact_law) and s.mu_max > 0:  # μ ≤ μ_max exactly
         k = var.base_k + var.normal_unit * V[..., 0]
-        V[..., 2] = np.clip(
-            V[..., 2], 0.0, s.mu_max * np.maximum(k, 0.0) / coefficient_scales(cfg)[3]
-        )
+        limit = s.mu_max * np.maximum(k, 0.0) / coefficient_scales(cfg)[3]
+        V[..., 2] = np.clip(V[..., 2], 0.0, limit)
     # a point that makes (next to) no force takes the canonical coefficients: the lower bounds
     V[np.linalg.norm(var.forces(V), axis=2) < ACTIVE_FORCE_N] = 0.0
-    coeff = var.coefficients(V, cfg)
-    force = var.forces(V)
     return SolveResult(
-        coeff,
+        var.coefficients(V, cfg),
         status=["Solve_Succeeded" if not failed else f"QP_Failed in {len(failed)} frame(s)"],
-        iterations=[T],
         converged=not failed,
         wall_s=time.perf_counter() - start_time,
-        build_s=build_s,
+        build_s=qp.build_s,
         method="force_first",
-        forces_N=force,
+        forces_N=var.forces(V),
         failed_frames=failed,
     )
 
