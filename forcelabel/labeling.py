@@ -27,7 +27,7 @@ from forcelabel.contact_geometry import (
 )
 from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force, point_motion
 from forcelabel.kinematics import body_trajectory, object_trajectory
-from forcelabel.object_model import build_object, contact_wrench_W, object_dynamics
+from forcelabel.object_model import build_object, object_dynamics
 from forcelabel.solve import ProblemData, SolveResult, solve_coefficients
 
 OUTPUT_KEYS = (
@@ -191,11 +191,14 @@ def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
     """Solve a :class:`forcelabel.sequence.Sequence` and assemble its labels."""
     start = time.perf_counter()
     stages = prepare_stages(seq, cfg, body_model_file)
-    result = solve_coefficients(_problem(stages, seq.num_frames), cfg)
-    return _assemble(seq, cfg, stages, result, time.perf_counter() - start)
+    data = _problem(stages, seq.num_frames)
+    result = solve_coefficients(data, cfg)
+    return _assemble(seq, cfg, stages, data, result, time.perf_counter() - start)
 
 
-def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) -> Labels:
+def _assemble(
+    seq, cfg: Config, st: Stages, data: ProblemData, result: SolveResult, wall_s: float
+) -> Labels:
     T = seq.num_frames
     Cs = len(st.scene_in.names)
     A = result.coeff[:, :Cs]
@@ -210,11 +213,9 @@ def _assemble(seq, cfg: Config, st: Stages, result: SolveResult, wall_s: float) 
         generalized = generalized + generalized_force(st.hand_in.jacobian, lambda_o)
         A_obj = result.coeff[:, Cs + Co :]
         lambda_obj_s, normal_obj_s = st.obj_scene_in.forces(cfg.contact_law, A_obj)
-        origin = st.obj_dyn.origin_W
-        applied = contact_wrench_W(origin, st.hand_in.nearest_W, -lambda_o) + contact_wrench_W(
-            origin, st.obj_scene_in.points_W, lambda_obj_s
+        residual_obj = data.object_residual(
+            np.concatenate([lambda_s, lambda_o, lambda_obj_s], axis=1)
         )
-        residual_obj = st.obj_dyn.wrench_W - applied
         points_o, names_o = st.hand_in.points_W, st.hand_in.names
         normals.append(normal_o)
         arrays.update(

@@ -143,15 +143,6 @@ def object_dynamics(obj_body: ObjectBody, traj: Trajectory) -> ObjectDynamics:
     return ObjectDynamics(wrench, com, acom, traj.q[:, 0:3].copy(), motion)
 
 
-def contact_wrench_W(
-    origin_W: np.ndarray, points_W: np.ndarray, forces_W: np.ndarray
-) -> np.ndarray:
-    """(T, 6) wrench (torque about ``origin_W`` (T, 3), force) of forces (T, C, 3) N applied at
-    points (T, C, 3) m, world axes."""
-    lever = points_W - origin_W[:, None, :]
-    return np.concatenate([np.cross(lever, forces_W).sum(axis=1), forces_W.sum(axis=1)], axis=1)
-
-
 MAX_OBJECT_CANDIDATES = 16
 """Most scene-contact candidates given to an object (its convex hull's vertices, spread out)."""
 

@@ -8,7 +8,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from forcelabel.kinematics import FilterConfig, object_trajectory
-from forcelabel.object_model import build_object, contact_wrench_W, object_dynamics
+from forcelabel.object_model import build_object, object_dynamics
 from forcelabel.sequence import ObjectTrack
 
 G = np.array([0.0, 0.0, -9.81])
@@ -75,9 +75,12 @@ def test_wrench_equals_newton_euler_about_the_origin():
 
 
 def test_contact_wrench_of_a_single_force():
-    origin = np.zeros((1, 3))
-    w = contact_wrench_W(origin, np.array([[[1.0, 0.0, 0.0]]]), np.array([[[0.0, 2.0, 0.0]]]))
-    np.testing.assert_allclose(w, [[0.0, 0.0, 2.0, 0.0, 2.0, 0.0]])
+    """2 N along y at 1 m along x: a torque of 2 N·m about z (the map the solve and the
+    labels' object residual both use)."""
+    from forcelabel.solve.problem import wrench_map
+
+    w = wrench_map(np.array([1.0, 0.0, 0.0])) @ np.array([0.0, 2.0, 0.0])
+    np.testing.assert_allclose(w, [0.0, 0.0, 2.0, 0.0, 2.0, 0.0])
 
 
 def test_varying_scale_is_refused():

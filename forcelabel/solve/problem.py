@@ -148,6 +148,13 @@ class ProblemData:
             stick[:, points] = np.asarray(h).reshape(T, -1)
         return LinearForms(basis, spring, gate, stick)
 
+    def object_residual(self, forces_N: np.ndarray) -> np.ndarray:
+        """(T, 6) the object's residual ``r_obj = obj_wrench − Σ_c object[c] λ_c`` (torque about
+        its origin, N·m, and force, N; world) of the law's forces ``forces_N`` (T, C, 3) of
+        every point (:meth:`residual_maps`)."""
+        _, obj, _ = self.residual_maps()
+        return self.obj_wrench - np.einsum("tcri,tci->tr", obj, forces_N)
+
     def residual_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """How each point's force (the law's, world N) enters the residuals, per frame:
 
