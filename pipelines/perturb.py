@@ -16,6 +16,7 @@ left); "local" rotations are the axis-angle vectors of ``root_orient`` (rest →
 ``zup_frame``      the same motion written in a z-up rest frame (x forward, y left):
                    :func:`zup_frame`
 ``default_body``   no ``segment_*`` arrays (de Leva from ``body_mass``), no candidate arrays
+``body_off``       ``segment_*`` arrays of another body: masses, inertias ±20 %, COMs ±1 cm
 ``lift8``          the whole capture 8 mm up (floating feet); the ground stays
 ``lower15``        the whole capture 15 mm down (soles under the floor)
 ``hands_off12``    the grasped faces of the object mesh 12 mm away from the palms
@@ -144,6 +145,28 @@ def default_body(seq_arrays: dict, rng: np.random.Generator | None = None) -> di
     ``hand_contact_*`` candidate arrays (the built-in point sets)."""
     drop = set(BODY_KEYS) | set(CANDIDATE_KEYS)
     return {k: v for k, v in seq_arrays.items() if k not in drop}
+
+
+def body_off(seq_arrays: dict, rng: np.random.Generator) -> dict:
+    """Explicit ``segment_*`` arrays that are *not* the body that moved, as de Leva's table is
+    not a real person: each segment's mass × U(0.8, 1.2) (renormalised to the same total),
+    its inertia × that and × U(0.8, 1.2) more, its COM moved by N(0, 1 cm) per axis (rest
+    frame). The simulated body's own arrays are the truth; the labeller gets these."""
+    a = _copy(seq_arrays)
+    if not all(k in a for k in BODY_KEYS):
+        return a
+    mass = np.asarray(a["segment_mass"], dtype=float)
+    factor = rng.uniform(0.8, 1.2, mass.shape)
+    new_mass = mass * factor
+    new_mass *= mass.sum() / new_mass.sum()
+    a["segment_mass"] = new_mass
+    a["segment_inertia"] = np.asarray(a["segment_inertia"], dtype=float) * (
+        (new_mass / np.maximum(mass, 1e-12)) * rng.uniform(0.8, 1.2, mass.shape)
+    )[:, None, None]
+    a["segment_com"] = np.asarray(a["segment_com"], dtype=float) + rng.normal(
+        0.0, 0.01, np.shape(a["segment_com"])
+    )
+    return a
 
 
 # --------------------------------------------------------------------------------------------
@@ -366,6 +389,7 @@ PERTURBATIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "clean": clean,
     "zup_frame": zup_frame,
     "default_body": default_body,
+    "body_off": body_off,
     "lift8": lift8,
     "lower15": lower15,
     "hands_off12": hands_off12,

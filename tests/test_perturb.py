@@ -116,6 +116,18 @@ def test_default_body_removes_the_body_and_candidate_keys():
     validate_sequence(out, "default_body")
 
 
+def test_body_off_gives_another_body_of_the_same_mass():
+    arrays = random_smooth_motion(5)
+    arrays.update(segment_arrays())
+    out = P.body_off(arrays, np.random.default_rng(3))
+    np.testing.assert_allclose(out["segment_mass"].sum(), arrays["segment_mass"].sum(), rtol=1e-12)
+    ratio = out["segment_mass"] / arrays["segment_mass"]
+    assert 0.6 < ratio.min() < 0.97 and 1.03 < ratio.max() < 1.5  # ±20 %, renormalised
+    moved = np.linalg.norm(out["segment_com"] - arrays["segment_com"], axis=1)
+    assert 0.002 < np.median(moved) < 0.05  # N(0, 1 cm) per axis
+    validate_sequence(out, "body_off")  # inertias still valid
+
+
 def _rotation_noise(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     """``log(R_beforeᵀ R_after)`` (..., 3) of rotation vectors."""
     r0 = Rotation.from_rotvec(before.reshape(-1, 3))
