@@ -99,7 +99,8 @@ class SolverConfig:
         Measured with the NLP (``pipelines/validate.py``, default durations; joint-torque
         RMSE against the truth, N·m, box lift (c) / squat (a)): 1e-4 → 3.8 / 1.4; 1e-3 → 1.5
         / 1.1; 1e-2 → 1.6 / 1.9. With ``force_first`` (``make validate``, joint-torque RMSE
-        over the truth's RMS, clean): 0.02 (c), 0.05 (a).
+        over the truth's RMS, clean): 0.05 (c), 0.05 (a), against 0.03 and 0.01 for the
+        torque oracle (the law's reachable forces closest to the truth).
     w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
     smooth_coefficients : which coefficients that change is penalised for (names from
         ``kappa, delta, rho, mu``). Each one couples every point's variable across frames, and

@@ -32,6 +32,11 @@ Columns of the one printed table, with the targets (a case passes when it meets 
 - ``τ ratio``: RMSE of the per-joint torque norms ``‖τ_j‖`` (23 per frame; frame-free, so a
   rotated rest frame does not matter) over the RMS of the truth's norms, ≤ 0.3 (0.5 with
   jitter, 0.6 in push scenarios);
+- ``oracle``: the torque oracle's ratio (:func:`torque_oracle`): the same force stage over
+  exactly the law's reachable forces, minimising the distance from the truth's joint torques
+  instead of their size: the best the contact law allows. Where it exceeds the target, the
+  labels must come within :data:`ORACLE_FACTOR` (1.2) of it instead (not for ``zup_frame``,
+  whose joint frames are not the truth's);
 - ``root``: median root residual force, % of body weight, ≤ 1;
 - ``adh``: largest adhesive normal force of a scene point, N, ≤ 1;
 - ``foot``: largest force on a foot in frames where it is truly off the ground and more than
@@ -109,6 +114,9 @@ TARGETS = {
 floor, seated: the total's RMSE − floor; ``hand_excess_pct_obj`` = hand RMSE − hand floor, not
 in push scenarios; ``seat_split_pct_bw``, seated only: issue #8's seat-vs-floor split); the
 joint torque target is per case (:func:`torque_target`), and every window must converge."""
+ORACLE_FACTOR = 1.2
+"""Where the torque oracle shows the law cannot reach the target, the labels must come within
+this factor of it (issue #8)."""
 TORQUE_TARGET = {"exact": 0.3, "jitter": 0.5, "push": 0.6}
 """Joint-torque norm RMSE over the truth's RMS norm: exact kinematics, jittered, push."""
 FOOT_OFF_CLEARANCE_M = 0.005
@@ -264,7 +272,11 @@ def verdict(figures: dict, scenario: str, perturbation: str) -> list[str]:
             continue
         if not figures[key] <= limit:
             missed.append(key)
-    if not figures["torque_norm_ratio"] <= torque_target(scenario, perturbation):
+    target = torque_target(scenario, perturbation)
+    oracle = figures.get("torque_oracle_ratio")
+    if oracle is not None:  # where the law itself cannot do better: within 1.2 × the oracle
+        target = max(target, ORACLE_FACTOR * oracle)
+    if not figures["torque_norm_ratio"] <= target:
         missed.append("torque_norm_ratio")
     if not figures.get("converged", True):
         missed.append("converged")
@@ -303,6 +315,31 @@ def case_seed(scenario: str, perturbation: str) -> int:
     return zlib.crc32(f"{scenario}/{perturbation}".encode())
 
 
+ORACLE_SKIPS = frozenset({"zup_frame"})
+"""Perturbations whose joint frames differ from the truth's (the oracle compares components)."""
+ORACLE_W_JOINT_TORQUE = 1.0
+"""``w_joint_torque`` of the torque oracle: 1000 × the default, so the torque error decides
+over the prior."""
+
+
+def torque_oracle(seq, stages, truth: dict, cfg) -> float:
+    """The torque oracle's ratio (see ``torque_norm_ratio``): the force stage over exactly the
+    law's reachable forces, its joint-torque term measuring the distance from the truth's
+    torques (:func:`forcelabel.solve.force_stage.solve_forces`): the best the law allows."""
+    import dataclasses
+
+    from forcelabel.labeling import _assemble, _problem
+    from forcelabel.solve import solve_forces
+
+    oracle_cfg = dataclasses.replace(
+        cfg, solver=dataclasses.replace(cfg.solver, w_joint_torque=ORACLE_W_JOINT_TORQUE)
+    )
+    data = _problem(stages, seq.num_frames)
+    result = solve_forces(data, oracle_cfg, joint_torque_reference=truth["joint_torque"])
+    labels = _assemble(seq, oracle_cfg, stages, data, result, 0.0)
+    return compare(labels.arrays, truth)["torque_norm_ratio"]
+
+
 def run_case(
     scenario: str, perturbation: str, seq_arrays: dict, truth: dict, cfg=None, out_dir=None
 ) -> dict:
@@ -319,6 +356,8 @@ def run_case(
         labels = label_sequence(seq, cfg)
         stages = prepare_stages(seq, cfg, None)
         figures = compare(labels.arrays, truth, stages)
+        if perturbation not in ORACLE_SKIPS:
+            figures["torque_oracle_ratio"] = torque_oracle(seq, stages, truth, cfg)
         figures["converged"] = bool(labels.quality["converged"])
         figures["frames"] = labels.quality["frames"]
         figures["ipopt"] = list(labels.quality["ipopt_status"])
@@ -419,6 +458,7 @@ COLUMNS = (
     ("hand", 8, "≤hf+3"),
     ("hfloor", 7, ""),
     ("τ ratio", 11, "≤.3/.5/.6"),
+    ("oracle", 7, "×1.2"),
     ("root", 7, "≤1"),
     ("adh", 6, "≤1"),
     ("foot", 6, "≤2"),
@@ -468,6 +508,7 @@ def format_table(results: dict) -> str:
                         hand,
                         num(r, "hand_floor_pct_obj"),
                         tau,
+                        num(r, "torque_oracle_ratio"),
                         num(r, "root_median_pct_bw", ".3f"),
                         num(r, "adhesion_N"),
                         num(r, "foot_off_pct_bw"),

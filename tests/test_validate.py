@@ -131,4 +131,7 @@ def test_box_lift_meets_the_targets():
     for perturbation, figures in cases.items():
         assert figures["passed"], (perturbation, figures["missed"])
         assert "hand_rmse_pct_obj" in figures and "squeeze_ratio" in figures
+        # the torque oracle (the law's reachable forces closest to the truth's torques) is at
+        # least as close as the labels (norm-based ratio: 0.01 of slack)
+        assert figures["torque_oracle_ratio"] <= figures["torque_norm_ratio"] + 0.01
         assert set(figures["ipopt"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}

@@ -96,16 +96,21 @@ def _qp_solver(num_vars: int, num_rows: int, solver: str, options_json: str) -> 
     )
 
 
-def _weighted_rows(data: ProblemData, cfg: Config):
+def _weighted_rows(data: ProblemData, cfg: Config, joint_torque_reference=None):
     """Per frame, the residual rows as ``(maps (T, C, R, 3), targets (T, R))`` already
-    weighted: ``√w · (target − Σ_c maps[c] λ_c)`` are the weighted residuals."""
+    weighted: ``√w · (target − Σ_c maps[c] λ_c)`` are the weighted residuals. The joint rows
+    measure ``τ_joint − joint_torque_reference`` ((T, 69) N·m, label layout; 0: the torques'
+    size)."""
     s = cfg.solver
     W, Wo = data.weight_N, data.obj_weight_N
     root, obj, joints = data.residual_maps()
     w_root = np.sqrt(np.r_[np.full(3, s.w_root_torque), np.full(3, s.w_root_force)]) / W
     w_joint = np.sqrt(s.w_joint_torque) / W
     maps = [root * w_root[:, None], joints * w_joint]
-    targets = [data.tau_id[:, 69:75] * w_root, data.tau_id[:, :69] * w_joint]
+    joint_target = data.tau_id[:, :69]
+    if joint_torque_reference is not None:
+        joint_target = joint_target - np.asarray(joint_torque_reference, dtype=float)
+    targets = [data.tau_id[:, 69:75] * w_root, joint_target * w_joint]
     if data.has_object:
         w_obj = np.sqrt(np.r_[np.full(3, s.w_object_torque), np.full(3, s.w_object)]) / Wo
         maps.append(obj * w_obj[:, None])
@@ -264,14 +269,23 @@ def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config):
     return rows.reshape(T, C, 3 * C), np.where(has_row, -var.base_k, -np.inf)
 
 
-def solve_forces(data: ProblemData, cfg: Config) -> SolveResult:
-    """Solve every frame's force QP (see the module docstring)."""
+def solve_forces(
+    data: ProblemData, cfg: Config, joint_torque_reference: np.ndarray | None = None
+) -> SolveResult:
+    """Solve every frame's force QP (see the module docstring).
+
+    ``joint_torque_reference`` (T, 69) N·m, label layout: the joint-torque term measures the
+    torques' distance from it instead of their size. Given the true torques of a simulation
+    (and a ``w_joint_torque`` that dominates the prior) this is the **torque oracle**: the
+    closest the law's reachable forces come to the truth, whatever the criterion
+    (:func:`pipelines.validate.run_case`).
+    """
     start_time = time.perf_counter()
     s = cfg.solver
     T, C = data.num_frames, data.num_points
     forms = data.linear_forms(cfg.contact_law)
     var = StageVariables.build(forms, cfg)
-    maps, targets = _weighted_rows(data, cfg)
+    maps, targets = _weighted_rows(data, cfg, joint_torque_reference)
     R = np.matmul(maps, var.columns).transpose(0, 2, 1, 3).reshape(T, maps.shape[2], 3 * C)
     targets = targets - np.einsum("tcri,tci->tr", maps, var.base_force)
     active = (np.abs(var.columns).max(axis=2) > ACTIVE_FORCE_N) & (var.upper > 0)
