@@ -27,9 +27,12 @@ damper with no normal speed) and the kinetic friction of a human point that does
 one built solver serves every frame. Points that make no force take the canonical
 coefficients, the lower bounds.
 
-Solver: DAQP (a dual active-set QP solver shipped with CasADi) through ``conic``, called frame
-by frame through a CasADi function buffer (numpy memory passed without conversion); every
-solution is checked against its KKT conditions (:func:`_kkt_holds`).
+Solver: DAQP (a dual active-set QP solver shipped with CasADi) through ``conic``, mapped over
+:data:`FRAMES_PER_CALL` frames and called through a CasADi function buffer (numpy memory passed
+without conversion: converting an 88 × 88 matrix to a ``DM`` took 1.2 ms, longer than its
+solve); the matrices of a call are built at once, and every solution is checked against its
+KKT conditions (:func:`_kkt_holds`). Measured against a Python loop over single frames (the
+same solutions): 537–577 against 486–543 frames/s on the simulated box lift.
 """
 
 from __future__ import annotations
@@ -205,54 +208,67 @@ def _grip_rows(data: ProblemData, var: StageVariables, forms, limit_N: float):
     return rows.reshape(T, 2, 3 * C), limit
 
 
-class _FrameQP:
-    """One built dense QP of ``width`` variables and ``num_rows`` rows, and the numpy arrays
-    CasADi reads its inputs from and writes its outputs to (through a function buffer: no
-    conversions). A frame's ``n`` free variables come first; the rest are padding (decoupled,
-    unconstrained, at 0)."""
+FRAMES_PER_CALL = 32
+"""Frames solved per call of the mapped QP solver (the last call's unused slots are padded)."""
+
+
+@lru_cache(maxsize=16)
+def _mapped_qp_solver(num_vars: int, num_rows: int, solver: str, options_json: str):
+    """:func:`_qp_solver` mapped over :data:`FRAMES_PER_CALL` frames (one C++ loop)."""
+    return _qp_solver(num_vars, num_rows, solver, options_json).map(FRAMES_PER_CALL)
+
+
+class _BatchQP:
+    """The mapped dense QP (``width`` variables, ``num_rows`` rows, :data:`FRAMES_PER_CALL`
+    frames a call), and the numpy arrays CasADi reads its inputs from and writes its outputs
+    to through a function buffer (no conversions; every array lives as long as the buffer,
+    which holds raw pointers into them). Frame-major: frame k's matrices are CasADi's
+    column-major blocks, ``H_k`` (symmetric) as is, ``A_k`` stored as its transpose."""
 
     def __init__(self, width: int, num_rows: int, cfg: Config):
         s = cfg.solver
         start = time.perf_counter()
-        qp = _qp_solver(width, num_rows, s.qp_solver, json.dumps(s.qp_options, sort_keys=True))
+        options = json.dumps(s.qp_options, sort_keys=True)
+        qp = _mapped_qp_solver(width, num_rows, s.qp_solver, options)
         self.build_s = time.perf_counter() - start
-        self.H, self.g = np.zeros((width, width)), np.zeros(width)
-        self.A = np.zeros((width, num_rows))  # column-major (rows, width): CasADi's layout
-        self.lba, self.uba = np.zeros(num_rows), np.zeros(num_rows)
-        self.lbx, self.ubx = np.zeros(width), np.zeros(width)
-        self.x, self.lam_a, self.lam_x = np.zeros(width), np.zeros(num_rows), np.zeros(width)
-        # x0 and λ_x0, λ_a0 (unused by DAQP) and the cost: CasADi holds raw pointers into
-        # every one of these arrays, so each must live as long as the buffer
-        self._start_x, self._start_a, self._cost = np.zeros(width), np.zeros(num_rows), np.zeros(1)
+        K = FRAMES_PER_CALL
+        self.H, self.g = np.zeros((K, width, width)), np.zeros((K, width))
+        self.A = np.zeros((K, width, num_rows))
+        self.lba, self.uba = np.zeros((K, num_rows)), np.zeros((K, num_rows))
+        self.lbx, self.ubx = np.zeros((K, width)), np.zeros((K, width))
+        self.x, self.lam_x = np.zeros((K, width)), np.zeros((K, width))
+        self.lam_a, self.cost = np.zeros((K, num_rows)), np.zeros(K)
+        self._start_x, self._start_a = np.zeros((K, width)), np.zeros((K, num_rows))
         self._buffer, self._evaluate = qp.buffer()
         inputs = (self.H, self.g, self.A, self.lba, self.uba, self.lbx, self.ubx, self._start_x,
                   self._start_x, self._start_a)  # fmt: skip
         for i, array in enumerate(inputs):
             self._buffer.set_arg(i, memoryview(array))
-        for i, array in enumerate((self.x, self._cost, self.lam_a, self.lam_x)):
+        for i, array in enumerate((self.x, self.cost, self.lam_a, self.lam_x)):
             self._buffer.set_res(i, memoryview(array))
 
-    def solve(self, R, target, rows, lba, uba, upper, prior: float) -> tuple[np.ndarray, bool]:
-        """``min ‖R v − target‖² + prior ‖v‖², lba ≤ rows v ≤ uba, 0 ≤ v ≤ upper`` for the
-        ``n`` free variables (``R`` (rows, n), ``rows`` (num_rows, n)): the solution (n,),
-        clipped to its bounds, and whether it met the KKT conditions."""
-        n = R.shape[1]
-        free, pad = slice(0, n), slice(n, None)
-        self.H[:] = 0.0
-        self.H[free, free] = 2.0 * (R.T @ R)
-        padding = np.ones(self.H.shape[0] - n)  # decoupled, unconstrained: stays at 0
-        self.H[np.diag_indices(self.H.shape[0])] += np.r_[np.full(n, 2.0 * prior), padding]
-        self.g[:] = 0.0
-        self.g[free] = -2.0 * (R.T @ target)
-        self.A[:] = 0.0
-        self.A[free] = rows.T
-        self.lba[:], self.uba[:] = lba, uba
-        self.lbx[free], self.ubx[free] = 0.0, upper
-        self.lbx[pad], self.ubx[pad] = -np.inf, np.inf
+    def solve(self, R, target, rows, lba, uba, lbx, ubx, prior) -> tuple[np.ndarray, np.ndarray]:
+        """``min ‖R v − target‖² + Σ p v², lba ≤ rows v ≤ uba, lbx ≤ v ≤ ubx`` for k ≤
+        :data:`FRAMES_PER_CALL` frames (``R`` (k, R, width), ``rows`` (k, rows, width),
+        ``prior`` (k, width) the weights ``p``): the solutions (k, width), clipped to their
+        bounds, and whether each met the KKT conditions (k,)."""
+        k = R.shape[0]
+        Rt = R.transpose(0, 2, 1)
+        self.H[:k] = 2.0 * (Rt @ R)
+        diagonal = np.arange(self.H.shape[1])
+        self.H[:k, diagonal, diagonal] += 2.0 * prior
+        self.g[:k] = -2.0 * np.einsum("kwr,kr->kw", Rt, target)
+        self.A[:k] = rows.transpose(0, 2, 1)
+        self.lba[:k], self.uba[:k], self.lbx[:k], self.ubx[:k] = lba, uba, lbx, ubx
+        # unused slots: a trivial problem (H = I, no constraints)
+        self.H[k:], self.g[k:], self.A[k:] = np.eye(self.H.shape[1]), 0.0, 0.0
+        self.lba[k:], self.uba[k:], self.lbx[k:], self.ubx[k:] = -np.inf, np.inf, -np.inf, np.inf
         self._evaluate()
-        ok = _kkt_holds(self.H, self.g, self.A.T, self.lba, self.uba, self.lbx, self.ubx,
-                        self.x, self.lam_a, self.lam_x)  # fmt: skip
-        return np.clip(self.x[free], 0.0, upper), ok
+        ok = _kkt_holds(
+            self.H[:k], self.g[:k], rows, lba, uba, lbx, ubx, self.x[:k], self.lam_a[:k],
+            self.lam_x[:k],
+        )  # fmt: skip
+        return np.clip(self.x[:k], lbx, ubx), ok
 
 
 def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config):
@@ -298,18 +314,37 @@ def solve_forces(
     lower = np.concatenate([law_lower, np.full((T, 2), -np.inf)], axis=1)
     upper_rows = np.concatenate([np.full((T, C), np.inf), grip_limit], axis=1)
     active, upper = active.reshape(T, 3 * C), var.upper.reshape(T, 3 * C)
+    # each frame's free variables first, then padding: index 3C, a zero column, unbounded and
+    # decoupled (it stays at 0)
     width = PAD_TO * -(-max(1, int(active.sum(axis=1).max())) // PAD_TO)
-    qp = _FrameQP(width, rows.shape[1], cfg)
-    V = np.zeros((T, 3 * C))
-    failed = []
-    for t in range(T):
-        cols = np.flatnonzero(active[t])
-        V[t, cols], ok = qp.solve(
-            R[t][:, cols], targets[t], rows[t][:, cols], lower[t], upper_rows[t],
-            upper[t, cols], s.w_prior,
+    order = np.argsort(~active, axis=1, kind="stable")[:, :width]
+    is_pad = ~np.take_along_axis(active, order, axis=1)
+    cols = np.where(is_pad, 3 * C, order)
+    if cols.shape[1] < width:  # fewer variables than the padded width
+        extra = width - cols.shape[1]
+        cols = np.concatenate([cols, np.full((T, extra), 3 * C)], axis=1)
+        is_pad = np.concatenate([is_pad, np.ones((T, extra), dtype=bool)], axis=1)
+    R_free = np.take_along_axis(
+        np.concatenate([R, np.zeros(R.shape[:2] + (1,))], 2), cols[:, None], 2
+    )
+    rows_free = np.take_along_axis(
+        np.concatenate([rows, np.zeros(rows.shape[:2] + (1,))], 2), cols[:, None], 2
+    )
+    lbx = np.where(is_pad, -np.inf, 0.0)
+    ubx = np.where(is_pad, np.inf, np.take_along_axis(np.c_[upper, np.zeros(T)], cols, 1))
+    prior = np.where(is_pad, 0.5, s.w_prior)  # the padding's H = 1
+    qp = _BatchQP(width, rows.shape[1], cfg)
+    V_free, ok = np.zeros((T, width)), np.zeros(T, dtype=bool)
+    for start in range(0, T, FRAMES_PER_CALL):
+        f = slice(start, min(start + FRAMES_PER_CALL, T))
+        V_free[f], ok[f] = qp.solve(
+            R_free[f], targets[f], rows_free[f], lower[f], upper_rows[f], lbx[f], ubx[f],
+            prior[f],
         )  # fmt: skip
-        if not ok:
-            failed.append(t)
+    V = np.zeros((T, 3 * C + 1))
+    np.put_along_axis(V, cols, np.where(is_pad, 0.0, V_free), axis=1)
+    V = V[:, : 3 * C]
+    failed = np.flatnonzero(~ok).tolist()
     V = V.reshape(T, C, 3)
     if kinetic_scales_with_normal(cfg.contact_law) and s.mu_max > 0:  # μ ≤ μ_max exactly
         k = var.base_k + var.normal_unit * V[..., 0]
@@ -341,21 +376,23 @@ ROW_TOLERANCE_N = 0.1
 """How far a QP solution may break a row ``k − m / μ_max ≥ 0``, N."""
 
 
-def _kkt_holds(H, g, A, lba, uba, lbx, ubx, x, lam_a, lam_x) -> bool:
-    """Whether ``x`` with multipliers ``lam_a``, ``lam_x`` (CasADi's signs: the Lagrangian's
-    gradient is ``H x + g + Aᵀ lam_a + lam_x``) solves ``min ½xᵀHx + gᵀx, lba ≤ A x ≤ uba,
-    lbx ≤ x ≤ ubx``: finite, feasible, stationary, and with multipliers of the right sign."""
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_a))):
-        return False
-    tol = KKT_TOLERANCE * (1.0 + np.abs(g).max() + np.abs(H @ x).max())
-    ax = A @ x
+def _kkt_holds(H, g, A, lba, uba, lbx, ubx, x, lam_a, lam_x) -> np.ndarray:
+    """(k,) whether each ``x`` (k, n) with multipliers ``lam_a``, ``lam_x`` (CasADi's signs:
+    the Lagrangian's gradient is ``H x + g + Aᵀ lam_a + lam_x``) solves ``min ½xᵀHx + gᵀx,
+    lba ≤ A x ≤ uba, lbx ≤ x ≤ ubx`` (``H`` (k, n, n), ``A`` (k, rows, n)): finite, feasible,
+    stationary, and with multipliers of the right sign."""
+    Hx = np.einsum("kij,kj->ki", H, x)
+    ax = np.einsum("krn,kn->kr", A, x)
+    tol = KKT_TOLERANCE * (1.0 + np.abs(g).max(axis=1) + np.abs(Hx).max(axis=1))
+    finite = np.isfinite(x).all(axis=1) & np.isfinite(lam_a).all(axis=1)
     feasible = (
-        np.all(ax >= lba - ROW_TOLERANCE_N)
-        and np.all(ax <= uba + ROW_TOLERANCE_N)
-        and np.all(x >= lbx - FEASIBILITY_TOLERANCE)
-        and np.all(x <= ubx + FEASIBILITY_TOLERANCE)
+        (ax >= lba - ROW_TOLERANCE_N).all(axis=1)
+        & (ax <= uba + ROW_TOLERANCE_N).all(axis=1)
+        & (x >= lbx - FEASIBILITY_TOLERANCE).all(axis=1)
+        & (x <= ubx + FEASIBILITY_TOLERANCE).all(axis=1)
     )
-    stationary = np.abs(H @ x + g + A.T @ lam_a + lam_x).max() <= tol
+    gradient = Hx + g + np.einsum("krn,kr->kn", A, lam_a) + lam_x
+    stationary = np.abs(gradient).max(axis=1) <= tol
     at_lower = np.abs(ax - lba) <= np.abs(ax - uba)
-    signs = np.where(at_lower, lam_a <= tol, lam_a >= -tol)  # lower rows push up: λ ≤ 0
-    return bool(feasible and stationary and np.all(signs))
+    signs = np.where(at_lower, lam_a <= tol[:, None], lam_a >= -tol[:, None]).all(axis=1)
+    return finite & feasible & stationary & signs
