@@ -28,6 +28,7 @@ from forcelabel.contact_geometry import (
 from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force, point_motion
 from forcelabel.kinematics import body_trajectory, object_trajectory
 from forcelabel.object_model import build_object, object_dynamics
+from forcelabel.skeleton import JOINT_GROUPS
 from forcelabel.solve import ProblemData, SolveResult, solve_coefficients
 
 OUTPUT_KEYS = (
@@ -175,16 +176,12 @@ def _problem(st: Stages, T: int) -> ProblemData:
     )
 
 
-LEFT_ARM_JOINTS = (13, 16, 18, 20, 22)
-RIGHT_ARM_JOINTS = (14, 17, 19, 21, 23)
-"""SMPL joints of each arm, collar to hand (:data:`forcelabel.skeleton.JOINT_NAMES`)."""
-
-
 def hand_sides(joint: np.ndarray) -> np.ndarray:
-    """(C,) 0 for points on the left arm, 1 on the right, −1 elsewhere."""
+    """(C,) 0 for points on the left arm, 1 on the right, −1 elsewhere
+    (:data:`forcelabel.skeleton.JOINT_GROUPS`)."""
     joint = np.asarray(joint)
-    right = np.where(np.isin(joint, RIGHT_ARM_JOINTS), 1, -1)
-    return np.where(np.isin(joint, LEFT_ARM_JOINTS), 0, right)
+    right = np.where(np.isin(joint, JOINT_GROUPS["right arm"]), 1, -1)
+    return np.where(np.isin(joint, JOINT_GROUPS["left arm"]), 0, right)
 
 
 def label_sequence(seq, cfg: Config = Config(), body_model_file=None) -> Labels:
@@ -203,6 +200,7 @@ def _assemble(
     Cs = len(st.scene_in.names)
     A = result.coeff[:, :Cs]
     lambda_s, normal_s = st.scene_in.forces(cfg.contact_law, A)
+    law_forces = [lambda_s]  # every point's, in the solve's order
     generalized = generalized_force(st.scene_in.jacobian, lambda_s)
     arrays = {}
     normals = [normal_s]
@@ -213,9 +211,8 @@ def _assemble(
         generalized = generalized + generalized_force(st.hand_in.jacobian, lambda_o)
         A_obj = result.coeff[:, Cs + Co :]
         lambda_obj_s, normal_obj_s = st.obj_scene_in.forces(cfg.contact_law, A_obj)
-        residual_obj = data.object_residual(
-            np.concatenate([lambda_s, lambda_o, lambda_obj_s], axis=1)
-        )
+        law_forces += [lambda_o, lambda_obj_s]
+        residual_obj = data.object_residual(np.concatenate(law_forces, axis=1))
         points_o, names_o = st.hand_in.points_W, st.hand_in.names
         normals.append(normal_o)
         arrays.update(
@@ -233,8 +230,8 @@ def _assemble(
     tau = st.dyn.tau_id - generalized  # joints: the torques; root: what no contact explains
     misfit = None
     if result.forces_N is not None:  # the forces the solve settled, against the law's at A, B
-        law = [lambda_s] + ([lambda_o, lambda_obj_s] if st.hand_in is not None else [])
-        misfit = float(np.abs(np.concatenate(law, axis=1) - result.forces_N).max(initial=0.0))
+        law = np.concatenate(law_forces, axis=1)
+        misfit = float(np.abs(law - result.forces_N).max(initial=0.0))
     dyn = st.dyn
     arrays.update(
         tau=tau,

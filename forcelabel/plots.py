@@ -30,7 +30,7 @@ import numpy as np
 
 from forcelabel.dynamics import JOINTS, ROOT_FORCE, ROOT_TORQUE
 from forcelabel.errors import ForceLabelError
-from forcelabel.skeleton import JOINT_NAMES, NUM_BODY_JOINTS
+from forcelabel.skeleton import JOINT_GROUPS, JOINT_NAMES, NUM_BODY_JOINTS
 
 __all__ = [
     "JOINT_GROUPS",
@@ -51,14 +51,6 @@ REQUIRED_KEYS = ("tau", "lambda_s", "lambda_o", "A", "B", "names_s", "names_o")
 """Arrays :func:`load_labels` needs (the rest of the output contract is optional here)."""
 FOOT_PARTS = ("heel", "ball", "toe")
 """A scene candidate point is on a foot when its name has one of these (and left/right)."""
-JOINT_GROUPS: dict[str, tuple[int, ...]] = {
-    "left leg": (1, 4, 7, 10),
-    "right leg": (2, 5, 8, 11),
-    "spine, neck, head": (3, 6, 9, 12, 15),
-    "left arm": (13, 16, 18, 20, 22),
-    "right arm": (14, 17, 19, 21, 23),
-}
-"""SMPL joints (1..23) of each joint-torque group (hip→foot, spine→head, collar→hand)."""
 COLORS = {
     "object": "#e6191a",  # object → human (the paper's red)
     "scene": "#e6b800",  # scene → human (the paper's yellow, darkened to read on white)

@@ -65,6 +65,15 @@ NUM_BODY_JOINTS = 23  # joints 1..23, spherical
 NV = 6 + 3 * NUM_BODY_JOINTS  # 75 generalized velocities
 NQ = 7 + 4 * NUM_BODY_JOINTS  # 99 configuration entries (free-flyer + unit quaternions)
 
+JOINT_GROUPS: dict[str, tuple[int, ...]] = {
+    "left leg": (1, 4, 7, 10),
+    "right leg": (2, 5, 8, 11),
+    "spine, neck, head": (3, 6, 9, 12, 15),
+    "left arm": (13, 16, 18, 20, 22),
+    "right arm": (14, 17, 19, 21, 23),
+}
+"""SMPL joints (1..23) of each limb and the trunk (hip→foot, spine→head, collar→hand)."""
+
 
 def children(joint: int) -> tuple[int, ...]:
     """Indices of the joints whose parent is ``joint``."""
