@@ -21,7 +21,12 @@ Columns of the one printed table, with the targets (a case passes when it meets 
   ``ground_force`` (seated: ``ground_force + seat_force``, the total);
 - ``seat`` (seated scenarios): the seat-vs-floor split, RMSE of the summed force of the labels'
   other scene points (buttocks, thighs, back, palms: everything but the feet) against the
-  truth's ``seat_force`` (the seat's force on the human), % of body weight, ≤ 3;
+  truth's ``seat_force`` (the seat's force on the human), % of body weight, ≤ 3, or where
+  the law itself cannot come that close, within :data:`ORACLE_FACTOR` of ``soracle``;
+- ``soracle`` (seated): the seat oracle's split (:func:`seat_oracle`): the same force stage
+  over exactly the law's reachable forces, with the root rows as weighted as in the labels and
+  a row pulling the seat points' summed force to the truth's: the closest split the law
+  allows with the body balanced;
 - ``hand``: total hand–object force RMSE, % of the object's weight, ≤ ``hfloor`` + 3
   (push scenarios: reported only, in parentheses: a box sliding on the floor is explained as
   well by a push against friction as by a smaller push against less friction, so the split of
@@ -301,6 +306,8 @@ def verdict(figures: dict, scenario: str, perturbation: str) -> list[str]:
     for key, limit in TARGETS.items():
         if key not in figures:
             continue
+        if key == "seat_split_pct_bw" and "seat_oracle_pct_bw" in figures:
+            limit = max(limit, ORACLE_FACTOR * figures["seat_oracle_pct_bw"])
         if key in ("hand_excess_pct_obj", "ground_excess_pct_bw") and p.push and not known:
             continue
         if key == "hand_excess_pct_obj" and known:
@@ -377,6 +384,31 @@ def torque_oracle(seq, stages, truth: dict, cfg) -> float:
     return compare(labels.arrays, truth)["torque_norm_ratio"]
 
 
+SEAT_ORACLE_WEIGHT = 1.0
+"""Weight of the seat oracle's rows ``(Σ_seat λ − seat_force) / W`` (per body weight², like the
+solver's weights): above the joint term (1e-3) and the prior, below the root rows (1e3), so the
+body stays balanced (median root residual 0.001 % BW on the seated lean)."""
+
+
+def seat_oracle(seq, stages, truth: dict, cfg) -> float:
+    """The seat oracle's split, % BW (see ``soracle``): the force stage with rows pulling the
+    summed force of the non-foot scene points (:func:`foot_mask`) to the truth's
+    ``seat_force``."""
+    from forcelabel.labeling import _assemble, _problem
+    from forcelabel.solve import solve_forces
+
+    data = _problem(stages, seq.num_frames)
+    T, C = data.num_frames, data.num_points
+    seat = np.flatnonzero(~foot_mask(stages.scene_in.names))
+    w = np.sqrt(SEAT_ORACLE_WEIGHT) / data.weight_N
+    maps = np.zeros((T, C, 3, 3))
+    maps[:, seat] = w * np.eye(3)
+    targets = w * np.asarray(truth["seat_force"], dtype=float)
+    result = solve_forces(data, cfg, extra_rows=(maps, targets))
+    labels = _assemble(seq, cfg, stages, data, result, 0.0)
+    return compare(labels.arrays, truth)["seat_split_pct_bw"]
+
+
 def run_case(
     scenario: str, perturbation: str, seq_arrays: dict, truth: dict, cfg=None, out_dir=None
 ) -> dict:
@@ -400,6 +432,8 @@ def run_case(
         figures = compare(labels.arrays, truth, stages)
         if perturbation not in ORACLE_SKIPS:
             figures["torque_oracle_ratio"] = torque_oracle(seq, stages, truth, cfg)
+        if "seat_force" in truth:
+            figures["seat_oracle_pct_bw"] = seat_oracle(seq, stages, truth, cfg)
         figures["converged"] = bool(labels.quality["converged"])
         figures["frames"] = labels.quality["frames"]
         figures["ipopt"] = list(labels.quality["ipopt_status"])
@@ -499,6 +533,7 @@ COLUMNS = (
     ("ground", 8, "≤fl+.5"),
     ("floor", 7, ""),
     ("seat", 6, "≤3"),
+    ("soracle", 8, "×1.2"),
     ("hand", 8, "≤hf+3"),
     ("hfloor", 7, ""),
     ("τ ratio", 11, "≤.3/.5/.6"),
@@ -549,6 +584,7 @@ def format_table(results: dict) -> str:
                         ground,
                         num(r, "ground_floor_pct_bw"),
                         num(r, "seat_split_pct_bw"),
+                        num(r, "seat_oracle_pct_bw"),
                         hand,
                         num(r, "hand_floor_pct_obj"),
                         tau,

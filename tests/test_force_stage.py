@@ -71,6 +71,26 @@ def test_two_feet_share_the_load_by_their_centre_of_pressure():
     np.testing.assert_allclose(result.forces_N[:, :, :2], 0.0, atol=1e-3 * W)
 
 
+def test_extra_rows_settle_what_statics_leave_free():
+    """Three points in a row under the pelvis, the centre of pressure on the middle one: the
+    load's split between the middle and the two outer ones is free. Rows pulling the first
+    point's force to 0.4 m g (the seat oracle's kind, ``extra_rows``) settle it: the third then
+    carries 0.4 m g too (the moment), the middle 0.2 m g, and the root stays balanced."""
+    levers = [(-0.2, 0.0, -0.9), (0.0, 0.0, -0.9), (0.2, 0.0, -0.9)]
+    data = _standing(levers, [0.0, 0.0, 0.0], np.r_[0, 0, 0, 0, 0, W])
+    w = 1.0 / W  # weight 1 per body weight², like the seat oracle's
+    maps = np.zeros((3, 3, 3, 3))
+    maps[:, 0] = w * np.eye(3)
+    targets = np.tile(w * np.array([0.0, 0.0, 0.4 * W]), (3, 1))
+    result = solve_forces(data, Config(), extra_rows=(maps, targets))
+    assert result.converged
+    np.testing.assert_allclose(
+        result.forces_N[:, :, 2], [[0.4 * W, 0.2 * W, 0.4 * W]] * 3, atol=2e-3 * W
+    )
+    free = solve_forces(data, Config())  # without them: the law's prior settles the split
+    assert abs(free.forces_N[0, 0, 2] - 0.4 * W) > 0.05 * W
+
+
 def test_a_point_beyond_the_gate_carries_nothing_and_takes_the_canonical_coefficients():
     """Single support: one sole on the ground, the other 5 cm up (beyond d0 + the gate's 2.8
     cm): the first carries m g, the second exactly nothing, with the lower bounds as its

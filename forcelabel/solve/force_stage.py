@@ -373,7 +373,10 @@ def _coulomb_rows(data: ProblemData, var: StageVariables, forms, active: np.ndar
 
 
 def solve_forces(
-    data: ProblemData, cfg: Config, joint_torque_reference: np.ndarray | None = None
+    data: ProblemData,
+    cfg: Config,
+    joint_torque_reference: np.ndarray | None = None,
+    extra_rows: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SolveResult:
     """Solve every frame's force QP (see the module docstring).
 
@@ -382,6 +385,11 @@ def solve_forces(
     (and a ``w_joint_torque`` that dominates the prior) this is the **torque oracle**: the
     closest the law's reachable forces come to the truth, whatever the criterion
     (:func:`pipelines.validate.run_case`).
+
+    ``extra_rows`` ``(maps (T, C, R, 3), targets (T, R))``: more weighted residual rows,
+    ``targets − Σ_c maps[c] λ_c`` (λ_c the force on the human, N; weights already applied),
+    added to the cost: e.g. a simulation's true seat force (the seat oracle of
+    :func:`pipelines.validate.seat_oracle`).
     """
     start_time = time.perf_counter()
     s = cfg.solver
@@ -389,6 +397,9 @@ def solve_forces(
     forms = data.linear_forms(cfg.contact_law)
     var = StageVariables.build(forms, cfg)
     maps, targets = _weighted_rows(data, cfg, joint_torque_reference)
+    if extra_rows is not None:
+        maps = np.concatenate([maps, extra_rows[0]], axis=2)
+        targets = np.concatenate([targets, extra_rows[1]], axis=1)
     active = (np.abs(var.columns).max(axis=2) > ACTIVE_FORCE_N) & (var.upper > 0)
     active[:, : data.num_human, 2] &= forms.stick[:, : data.num_human] <= SLIDING_STICK
     mu_limit = _mu_limits(data, cfg)
