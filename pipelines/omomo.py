@@ -69,7 +69,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forcelabel.errors import SequenceError
+from forcelabel.errors import SequenceError, describe_exception
 from forcelabel.sequence import validate_sequence
 from pipelines.body_masses import BodyMasses
 from pipelines.datasets import DatasetError, SequenceItem, missing_items
@@ -183,7 +183,7 @@ class _Meshes:
         try:
             mesh = trimesh.load_mesh(path)  # default processing, as the official code
         except Exception as exc:  # any parser failure of a third-party format reader
-            return f"mesh file {path} cannot be read: {type(exc).__name__}: {exc}"
+            return f"mesh file {path} cannot be read: {describe_exception(exc)}"
         verts = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
         faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
         if verts.ndim != 2 or len(verts) == 0 or faces.ndim != 2 or len(faces) == 0:
@@ -490,7 +490,7 @@ def _load_pickle_cached(path_str: str, mtime_ns: int, size: int) -> Mapping:
         data = joblib.load(path)
     except Exception as exc:  # unpickling can raise anything the stream's code raises
         raise DatasetError(
-            f"{path}: cannot be loaded with joblib: {type(exc).__name__}: {exc}"
+            f"{path}: cannot be loaded with joblib: {describe_exception(exc)}"
         ) from exc
     if not isinstance(data, Mapping):
         raise DatasetError(

@@ -69,6 +69,7 @@ from pathlib import Path
 import numpy as np
 
 from forcelabel.contact_points import point_joint
+from forcelabel.errors import describe_exception
 from forcelabel.layout import (
     FOOT_JOINTS,
     NUM_BODY_JOINTS,
@@ -443,7 +444,7 @@ def run_case(
             np.savez(folder / "seq.npz", **arrays)
             labels.save(folder / "labels.npz")
     except Exception as exc:  # one broken case must not hide the others
-        figures = {"error": f"{type(exc).__name__}: {exc}"}
+        figures = {"error": describe_exception(exc)}
     figures["solve_s"] = time.perf_counter() - start
     figures["missed"] = (
         ["error"] if "error" in figures else verdict(figures, scenario, perturbation)

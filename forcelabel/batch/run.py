@@ -28,7 +28,7 @@ from forcelabel.batch.folder import (
 from forcelabel.batch.manifest import _done_matches, _drop_shard, _Manifest
 from forcelabel.batch.worker import _json_ready, _label_task, _manifest_quality, _Task
 from forcelabel.config import Config
-from forcelabel.errors import ForceLabelError
+from forcelabel.errors import ForceLabelError, describe_exception
 
 DEFAULT_TIMEOUT_S = 3600.0
 """Per-sequence limit of ``forcelabel label``, s, a worker's first solver build included: a
@@ -395,7 +395,7 @@ def run_dataset(
                     finish(exc)
                 if isinstance(exc, Exception) and not isinstance(exc, ForceLabelError):
                     raise BatchError(
-                        f"the run stopped: {type(exc).__name__}: {exc}; {manifest.path} records "
+                        f"the run stopped: {describe_exception(exc)}; {manifest.path} records "
                         "every sequence finished so far: run the same command again to resume"
                     ) from exc
                 raise
