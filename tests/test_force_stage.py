@@ -7,6 +7,8 @@ answer follows from statics alone, so the solve must find it whatever its weight
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -69,6 +71,30 @@ def test_two_feet_share_the_load_by_their_centre_of_pressure():
     assert result.converged
     np.testing.assert_allclose(result.forces_N[:, :, 2], [[0.25 * W, 0.75 * W]] * 3, atol=1e-3 * W)
     np.testing.assert_allclose(result.forces_N[:, :, :2], 0.0, atol=1e-3 * W)
+
+
+def test_a_foot_landing_fast_is_unloaded_until_it_reaches_the_buffer():
+    """The frame before landing: one sole on the ground, the other 6.5 mm up (beyond d0 =
+    5 mm) and approaching at 0.2 m/s, and a root that needs the moment of 0.1 m g under the
+    second. The law's damper could push there, but a foot in the air carries nothing: the
+    standing one carries m g, the landing one nothing (the lower bounds' 1e-6 × prior: µN),
+    and the moment stays in the residual. Inside the buffer (3 mm up, same speed) the second
+    carries the 0.1 m g."""
+    cfg = Config()
+    levers = [(0.0, 0.0, -0.9), (0.2, 0.0, -0.9)]
+    down = (0.0, 0.0, -0.2)
+    for height, loaded in ((0.0065, False), (0.003, True)):
+        geometry = np.stack([_geometry([0.0])[0], _geometry([height], velocity=down)[0]])
+        data = _standing(levers, [0.0, 0.0], np.r_[np.cross(levers[1], [0, 0, 0.1 * W]), 0, 0, W])
+        data = dataclasses.replace(data, geometry=np.tile(geometry, (3, 1, 1)))
+        result = solve_forces(data, cfg)
+        assert result.converged
+        landing = result.forces_N[:, 1, 2]
+        if loaded:
+            np.testing.assert_allclose(landing, 0.1 * W, rtol=0.02)
+        else:
+            assert np.abs(result.forces_N[:, 1]).max() < 1e-3
+            np.testing.assert_allclose(result.forces_N[:, 0, 2], W, rtol=1e-3)
 
 
 def test_extra_rows_settle_what_statics_leave_free():
