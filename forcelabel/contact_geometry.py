@@ -196,10 +196,13 @@ def sliding_push_N(
     it does not slide), and the frames where it slides.
 
     ``object_force_W`` (T, 3) N is the total force the object's motion needs,
-    ``m (a − g)``. Where an object–scene point within ``d0`` of the scene slides faster than
-    ``law.object_scene_slide_mps``, the scene gives ``N n − μ N v̂`` (``n`` the mean normal
-    of those points, ``v̂`` their mean sliding direction, ``N`` what the needed force asks
-    along ``n``, assuming the human carries none of the weight) and the human the rest. It
+    ``m (a − g)``. Where the object slides as a whole (the mean tangential velocity of its
+    points within ``d0`` of the scene faster than ``law.object_scene_slide_mps``: a corner
+    that moves only because capture noise turns the object does not count), the scene gives
+    ``N n − μ N v̂`` (``n`` the mean normal of those points, ``v̂`` the mean velocity's
+    direction, ``N`` what the needed force asks along ``n``, assuming the human carries none
+    of the weight) and the human the rest. Coulomb's direction is noise near zero speed, so
+    the push enters linearly from the threshold to twice it (:func:`slide_ramp`). It
     turns the static friction towards what each contact must give
     (:func:`forcelabel.labeling.prepare_stages`): the feet's towards the push's reaction
     (a person pushing a box at constant speed has ``a_com − g`` vertical and the feet no
@@ -210,15 +213,26 @@ def sliding_push_N(
     normal = object_scene.normal
     v = object_scene.v_rel_mps
     v_tangent = v - np.einsum("tci,tci->tc", v, normal)[..., None] * normal
-    slides = (np.linalg.norm(v_tangent, axis=2) > law.object_scene_slide_mps) & (
-        object_scene.signed_distance_m <= law.d0_m
-    )
-    count = slides.sum(axis=1)
-    mean_n = (normal * slides[..., None]).sum(axis=1)
+    touching = object_scene.signed_distance_m <= law.d0_m
+    count = touching.sum(axis=1)
+    mean_n = (normal * touching[..., None]).sum(axis=1)
     mean_n /= np.maximum(np.linalg.norm(mean_n, axis=1, keepdims=True), 1e-12)
-    direction = (v_tangent * slides[..., None]).sum(axis=1)
-    direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-12)
+    mean_v = (v_tangent * touching[..., None]).sum(axis=1) / np.maximum(count, 1)[:, None]
+    speed = np.linalg.norm(mean_v, axis=1)
+    slides = (count > 0) & (speed > law.object_scene_slide_mps)
+    direction = mean_v / np.maximum(speed, 1e-12)[:, None]
     N = np.maximum(np.einsum("ti,ti->t", object_force_W, mean_n), 0.0)
     scene = N[:, None] * (mean_n - mu * direction)
-    return np.where((count > 0)[:, None], object_force_W - scene, 0.0), count > 0
+    ramp = slide_ramp(speed, law.object_scene_slide_mps)
+    return np.where(slides[:, None], ramp[:, None] * (object_force_W - scene), 0.0), slides
+
+
+def slide_ramp(speed_mps: np.ndarray, threshold_mps: float) -> np.ndarray:
+    """How much of a sliding object's push counts, 0..1: 0 up to ``threshold_mps``, 1 from
+    twice it, linear between (m/s in, dimensionless out).
+
+    >>> slide_ramp(np.array([0.005, 0.015, 0.03]), 0.01).tolist()
+    [0.0, 0.5, 1.0]
+    """
+    return np.clip(np.asarray(speed_mps) / threshold_mps - 1.0, 0.0, 1.0)
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import nnls
 
 from forcelabel.body import build_body
-from forcelabel.contact_geometry import scene_contact_inputs
+from forcelabel.contact_geometry import ContactInputs, scene_contact_inputs, sliding_push_N
 from forcelabel.contact_law import ContactLawConfig
 from forcelabel.contact_points import point_part
 from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE, body_dynamics
@@ -116,3 +116,35 @@ def test_scene_friction_follows_the_body_not_the_planted_foot():
         assert cos > 0.999
     paper = scene_contact_inputs(body, dyn, GroundPlane(0.0), "point_acceleration")
     assert np.abs(paper.friction_source[:, sole, :2]).max() < 1e-6
+
+
+def _box_bottom(velocities_mps) -> ContactInputs:
+    """One frame of four object–scene points on the floor (0.2 m square), with the given
+    (4, 3) velocities m/s."""
+    corners = np.array([[0.1, 0.1, 0.0], [-0.1, 0.1, 0.0], [-0.1, -0.1, 0.0], [0.1, -0.1, 0.0]])
+    up = np.tile([0.0, 0.0, 1.0], (1, 4, 1))
+    zero = np.zeros((1, 4, 3))
+    return ContactInputs(
+        names=("c0", "c1", "c2", "c3"), points_W=corners[None], nearest_W=corners[None],
+        p_rel_m=zero, normal=up, signed_distance_m=np.zeros((1, 4)),
+        v_rel_mps=np.asarray(velocities_mps, float)[None], friction_source=zero,
+        jacobian=None, group="object_scene",
+    )  # fmt: skip
+
+
+def test_a_sliding_box_is_pushed_with_mu_n_and_a_turning_one_is_not():
+    """A 10 kg box held at constant speed (its motion needs m (a − g) = (0, 0, m g)): sliding
+    at 5 cm/s along x with μ 0.3, the human pushes μ m g along x; at 1.5 cm/s (between the
+    1 cm/s threshold and twice it) half of that; turning about its centre at 0.1 rad/s
+    (corners moving 14 mm/s in four directions, the centre still: what pose noise does to a
+    box at rest) it does not slide at all."""
+    law = ContactLawConfig()
+    weight = np.array([[0.0, 0.0, 10.0 * 9.81]])
+    for speed, share in ((0.05, 1.0), (0.015, 0.5)):
+        push, slides = sliding_push_N(weight, _box_bottom(np.tile([speed, 0, 0], (4, 1))), 0.3, law)
+        assert slides[0]
+        np.testing.assert_allclose(push[0], [share * 0.3 * 98.1, 0.0, 0.0], atol=1e-9)
+    corners = _box_bottom(np.zeros((4, 3))).points_W[0]
+    turning = np.cross([0.0, 0.0, 0.1], corners)
+    push, slides = sliding_push_N(weight, _box_bottom(turning), 0.3, law)
+    assert not slides[0] and not push.any()
