@@ -328,15 +328,18 @@ class ContactLawConfig:
     object_scene_mu : a known Coulomb friction coefficient between the object and the static
         scene (dimensionless, ≥ 0; None: unknown, the default). A sequence's own
         ``obj_scene_friction`` wins over it. Given, the object–scene points obey Coulomb's
-        law in the force-first solve (:mod:`forcelabel.solve.force_stage`): where the point
-        slides (faster than ``object_scene_slide_mps``) its friction is μ × its normal force
-        along the law's kinetic direction (against the sliding velocity); where it sticks, at
-        most that. It settles what the motion leaves open in a push: how much of the push
-        the floor's friction takes (issue #9).
-    object_scene_slide_mps : with ``object_scene_mu``, the tangential speed of an
-        object–scene point above which it slides, m/s. Below it the speed is too close to
-        capture noise for a direction: a still box under capture jitter moves at up to a few
-        mm/s (docs/decisions.md#object-scene-slide-speed).
+        law in the force-first solve (:mod:`forcelabel.solve.force_stage`): where the object
+        slides (faster than ``object_scene_slide_mps`` as a whole) a sliding point's
+        friction is μ × its normal force along the law's kinetic direction (against the
+        sliding velocity), from ``r`` μ × it below twice that speed; where it sticks, at most
+        μ × it. It settles what the motion leaves open in a push: how much of the push the
+        floor's friction takes (issue #9).
+    object_scene_slide_mps : with ``object_scene_mu``, the tangential speed above which an
+        object slides, m/s (its touching points' mean velocity, and each point's own);
+        between it and twice it the object slides "slowly": ``r`` from 0 to 1
+        (:func:`forcelabel.contact_geometry.slide_ramp`). Below it the speed is too close to
+        capture noise for a direction: a still box under capture jitter moves at a few mm/s,
+        and at over 1 cm/s at a sequence's ends (docs/decisions.md#object-scene-slide-speed).
 
     The sharpnesses' units, from the widths over which the gates go from 0.99 to 0.01 (the
     logistic's argument ``±ln 99``): ``α`` in 1/m over a distance, ``γ`` in s/m over a speed.

@@ -211,20 +211,26 @@ def sliding_push_N(
     on the back of a sliding box lift it by friction, lowering the floor's μ N).
     """
     normal = object_scene.normal
-    v = object_scene.v_rel_mps
-    v_tangent = v - np.einsum("tci,tci->tc", v, normal)[..., None] * normal
     touching = object_scene.signed_distance_m <= law.d0_m
-    count = touching.sum(axis=1)
     mean_n = (normal * touching[..., None]).sum(axis=1)
     mean_n /= np.maximum(np.linalg.norm(mean_n, axis=1, keepdims=True), 1e-12)
-    mean_v = (v_tangent * touching[..., None]).sum(axis=1) / np.maximum(count, 1)[:, None]
+    mean_v = slide_velocity(object_scene.v_rel_mps, normal, touching)
     speed = np.linalg.norm(mean_v, axis=1)
-    slides = (count > 0) & (speed > law.object_scene_slide_mps)
+    slides = speed > law.object_scene_slide_mps
     direction = mean_v / np.maximum(speed, 1e-12)[:, None]
     N = np.maximum(np.einsum("ti,ti->t", object_force_W, mean_n), 0.0)
     scene = N[:, None] * (mean_n - mu * direction)
     ramp = slide_ramp(speed, law.object_scene_slide_mps)
     return np.where(slides[:, None], ramp[:, None] * (object_force_W - scene), 0.0), slides
+
+
+def slide_velocity(v_rel_mps: np.ndarray, normal: np.ndarray, touching: np.ndarray) -> np.ndarray:
+    """(T, 3) m/s, world: how an object slides as a whole, the mean over its ``touching``
+    (T, C) points of their velocities ``v_rel_mps`` (T, C, 3) along the surface (``normal``
+    (T, C, 3) removed); 0 in frames where none touches."""
+    v_tangent = v_rel_mps - np.einsum("tci,tci->tc", v_rel_mps, normal)[..., None] * normal
+    count = np.maximum(touching.sum(axis=1), 1)[:, None]
+    return (v_tangent * touching[..., None]).sum(axis=1) / count
 
 
 def slide_ramp(speed_mps: np.ndarray, threshold_mps: float) -> np.ndarray:

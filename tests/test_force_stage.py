@@ -396,6 +396,23 @@ def test_a_still_box_with_a_known_friction_takes_at_most_mu_n():
     assert np.all(tangential <= 0.1 * floor[..., 2] + 1e-6)
 
 
+def test_a_box_sliding_slowly_takes_between_the_ramp_and_full_coulomb():
+    """The pushed box at 1.5 cm/s, halfway between the 1 cm/s threshold and twice it (a speed
+    capture noise alone gives a box at rest at a sequence's ends), with a given μ of 1.0
+    while the palm pushes 0.3 m g: its floor friction is held between the ramp's 0.5 μ N and
+    μ N, against the slide, and not forced to μ N (which would ask the palm for 3.3 × its
+    push); no floor point gives static friction; the law gives the forces back."""
+    data, push = _pushed_box(1.0, velocity_mps=(0.0, 0.015, 0.0))
+    result = solve_forces(data, Config())
+    assert result.converged
+    floor = result.forces_N[:, 2:].sum(1)
+    assert np.all(floor[:, 1] <= 1e-6)  # against the slide (+y)
+    friction, normal = np.linalg.norm(floor[:, :2], axis=1), floor[:, 2]
+    assert np.all(friction >= 0.499 * normal) and np.all(friction < 0.9 * normal)
+    law = _law_forces(data, result.coeff, Config().contact_law)
+    np.testing.assert_allclose(law, result.forces_N, atol=1e-6)
+
+
 def test_a_known_friction_needs_the_force_first_solve():
     data, _ = _pushed_box(0.3)
     with pytest.raises(ValueError, match="force_first"):

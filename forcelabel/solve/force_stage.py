@@ -45,6 +45,7 @@ import casadi as ca
 import numpy as np
 
 from forcelabel.config import Config, Options
+from forcelabel.contact_geometry import slide_ramp, slide_velocity
 from forcelabel.contact_law import kinetic_scales_with_normal
 from forcelabel.layout import GEO_NORMAL, GEO_V_REL, TAU_JOINTS, TAU_ROOT
 from forcelabel.solve.problem import ProblemData
@@ -335,11 +336,15 @@ def _coulomb_rows(data: ProblemData, var: StageVariables, forms, active: np.ndar
     Coulomb rows ``(rows (T, R, 3C), lower (T, R))``, ``active`` (T, C, 3) updated and the
     (T, C) mask of the points that slide; ``(None, active, None)`` when μ is unknown.
 
-    - Object–scene points that slide (within ``d0`` of the scene or not, faster than
-      ``object_scene_slide_mps``): friction exactly μ N along the law's kinetic direction,
-      against the sliding velocity, and no static friction; :func:`solve_forces` ties their
-      kinetic variable to the normal one (``m = μ k``), so they need no row. The others:
-      ``‖f_static‖ + ‖f_kinetic‖ ≤ μ N``.
+    - Object–scene points that slide (faster than ``object_scene_slide_mps``, within
+      ``d0`` of the scene or not, in frames where the object slides as a whole:
+      :func:`forcelabel.contact_geometry.slide_velocity` of its touching points above the
+      threshold): no static friction, and kinetic friction along the law's direction,
+      against the sliding velocity: exactly μ N where the object slides at twice the
+      threshold or more (:func:`solve_forces` ties their kinetic variable to the normal one,
+      ``m = μ k``, so they need no row), between ``r μ N`` and μ N below that (``r`` the
+      :func:`forcelabel.contact_geometry.slide_ramp`: capture noise alone moves a box at
+      rest that fast at a sequence's ends). The others: ``‖f_static‖ + ‖f_kinetic‖ ≤ μ N``.
     - Hand points, in the frames where the object rests on the scene (one of its points
       within ``d0``): the same cone with ``hand_object_mu``
       (:class:`forcelabel.config.SolverConfig`). The law's static friction does not scale
@@ -359,23 +364,35 @@ def _coulomb_rows(data: ProblemData, var: StageVariables, forms, active: np.ndar
     geo = data.geometry[:, points]
     normal, v = geo[..., GEO_NORMAL], geo[..., GEO_V_REL]
     v_tangent = v - np.einsum("tci,tci->tc", v, normal)[..., None] * normal
-    slides = np.linalg.norm(v_tangent, axis=2) > cfg.contact_law.object_scene_slide_mps
+    touching = forms.distance_gate[:, points] >= 0.5  # within d0 of the scene
+    threshold = cfg.contact_law.object_scene_slide_mps
+    speed = np.linalg.norm(slide_velocity(v, normal, touching), axis=1)
+    ramp = slide_ramp(speed, threshold)[:, None]
+    slides = (np.linalg.norm(v_tangent, axis=2) > threshold) & (speed > threshold)[:, None]
     slides &= active[:, points, 0] & active[:, points, 2] & (mu > 0)
+    tied = slides & (ramp >= 1.0)  # sliding fast: m = μ k (solve_forces)
     active = active.copy()
     active[:, points, 1] &= ~slides
-    active[:, points, 2] &= ~slides
+    active[:, points, 2] &= ~tied
     if mu == 0:  # frictionless: no tangential force at all
         active[:, points, 1:] = False
     rows, lower = _cone_rows(var, forms, points, mu, cfg, active)
     lower = np.where(slides, -np.inf, lower)
+    # sliding slowly: the kinetic friction between ramp · μ N and μ N (the law's own row)
+    slow = slides & ~tied
+    slow_rows = np.zeros((T, len(points), C, 3))
+    index = np.arange(len(points))
+    slow_rows[:, index, points, 0] = -ramp * mu * var.normal_unit[:, points]
+    slow_rows[:, index, points, 2] = coefficient_scales(cfg)[3]
+    slow_lower = np.where(slow, ramp * mu * var.base_k[:, points], -np.inf)
     hands = np.arange(data.num_scene, data.num_human)
-    rests = (forms.distance_gate[:, points] >= 0.5).any(1)  # a point within d0 of the scene
+    rests = touching.any(1)
     hand_rows, hand_lower = _cone_rows(var, forms, hands, cfg.solver.hand_object_mu, cfg, active)
     hand_lower = np.where(rests[:, None], hand_lower, -np.inf)
     sliding = np.zeros((T, C), dtype=bool)
-    sliding[:, points] = slides
-    rows = np.concatenate([rows, hand_rows], axis=1)
-    return (rows, np.concatenate([lower, hand_lower], axis=1)), active, sliding
+    sliding[:, points] = tied
+    rows = np.concatenate([rows, slow_rows.reshape(T, len(points), 3 * C), hand_rows], axis=1)
+    return (rows, np.concatenate([lower, slow_lower, hand_lower], axis=1)), active, sliding
 
 
 def solve_forces(
