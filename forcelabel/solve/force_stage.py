@@ -142,11 +142,9 @@ class StageVariables:
     ``(a, b)`` the law's spring row), split between them in the proportion that costs the
     prior least (``κ / κ_prior : δ / δ_prior = κ_prior a⁺ : δ_prior b⁺``), so that the prior
     term is ``y²`` and no direction of the QP is left to the prior alone. The damper counts
-    only where the spring is compressed (``a > 0``, within ``d0``): beyond the buffer the law
-    lets a point that approaches fast push through its damper alone, and the prior, which
-    spreads load over every point in proportion to ``e²``, then loaded a foot still 6.5 mm
-    in the air the frame before it landed (up to 3.3 % of body weight in 2 of 10 noise
-    draws of the single-support case with jitter; docs/decisions.md#damper-reach).
+    only where the spring is compressed (``a > 0``, within ``d0``): beyond the buffer the
+    law would let a point that approaches fast push through its damper alone, and a foot
+    in the air the frame before it lands carried load (docs/decisions.md#damper-reach).
     ``ρ' = ρ / ρ_prior``, ``m' = m / scale_m`` (:func:`coefficient_scales`).
 
     Attributes
