@@ -53,7 +53,9 @@ Columns of the one printed table, with the targets (a case passes when it meets 
 - ``conv``: every solve window converged (``labels.quality["converged"]``).
 
 Usage: ``python -m pipelines.validate [SCENARIOS] [--perturb p1,p2|all] [--duration S]
-[--out DIR] [--jobs N]``; exit status 1 when any case misses a target.
+[--out DIR] [--jobs N] [--draw K] [--sim-seed S]``; exit status 1 when any case misses a
+target. ``--draw`` / ``--sim-seed`` run the same cases with other noise draws / other
+simulated amplitudes: held-out-like versions of the table.
 """
 
 from __future__ import annotations
@@ -338,12 +340,17 @@ def _load_npz(path: Path) -> dict:
         return {k: f[k] for k in f.files}
 
 
-def scenario_data(name: str, duration_s: float | None, root: Path) -> tuple[dict, dict]:
+def scenario_data(
+    name: str, duration_s: float | None, root: Path, sim_seed: int = 0
+) -> tuple[dict, dict]:
     """``(seq, truth)`` arrays of scenario ``name``: read from ``root`` when a simulation of
-    the same length is there, else simulated (and written there)."""
+    the same length (and simulator seed: 0 the nominal amplitudes, others vary them by up to
+    ±15 %) is there, else simulated (and written there)."""
     from pipelines import simulate as S
 
     folder = root / f"{name}_{S.SCENARIO_NAMES.get(name, name)}"
+    if sim_seed:
+        folder = folder.with_name(f"{folder.name}_seed{sim_seed}")
     length = duration_s if duration_s is not None else S.DEFAULT_DURATION_S[name]
     frames = int(round(length * S.FPS_HZ)) + 1
     seq_path, truth_path = folder / "seq.npz", folder / "truth.npz"
@@ -351,13 +358,23 @@ def scenario_data(name: str, duration_s: float | None, root: Path) -> tuple[dict
         seq, truth = _load_npz(seq_path), _load_npz(truth_path)
         if len(truth["time_s"]) == frames and len(seq["root_orient"]) == frames:
             return seq, truth
-    sim = S.simulate(name, duration_s, out_dir=root)
+    sim = S.simulate(name, duration_s, seed=sim_seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    S.write_npz(seq_path, sim["seq"])
+    S.write_npz(truth_path, sim["truth"])
     return sim["seq"], sim["truth"]
 
 
-def case_seed(scenario: str, perturbation: str) -> int:
-    """The deterministic seed of a case's perturbation."""
-    return zlib.crc32(f"{scenario}/{perturbation}".encode())
+def case_seed(scenario: str, perturbation: str, draw: int = 0) -> int:
+    """The deterministic seed of a case's perturbation; ``draw`` > 0 gives other noise
+    draws of the same perturbation (the held-out-like check of ``--draw``).
+
+    >>> table, other = case_seed("b", "jitter_lo", 0), case_seed("b", "jitter_lo", 1)
+    >>> table == case_seed("b", "jitter_lo") != other
+    True
+    """
+    suffix = f"/draw{draw}" if draw else ""
+    return zlib.crc32(f"{scenario}/{perturbation}{suffix}".encode())
 
 
 ORACLE_SKIPS = frozenset({"zup_frame"})
@@ -411,9 +428,11 @@ def seat_oracle(seq, stages, truth: dict, cfg) -> float:
 
 
 def run_case(
-    scenario: str, perturbation: str, seq_arrays: dict, truth: dict, cfg=None, out_dir=None
-) -> dict:
-    """Perturb, label and compare one case; returns its figures (``error`` when it failed)."""
+    scenario: str, perturbation: str, seq_arrays: dict, truth: dict, cfg=None, out_dir=None,
+    draw: int = 0,
+) -> dict:  # fmt: skip
+    """Perturb (noise draw ``draw``, :func:`case_seed`), label and compare one case; returns
+    its figures (``error`` when it failed)."""
     from forcelabel.config import Config
     from forcelabel.labeling import label_sequence, prepare_stages
     from forcelabel.sequence import validate_sequence
@@ -423,10 +442,10 @@ def run_case(
     try:
         if perturbation in FRICTION_CASES:  # a push labelled with a given floor friction
             base, factor = FRICTION_CASES[perturbation]
-            arrays = P.perturb(base, seq_arrays, case_seed(scenario, base))
+            arrays = P.perturb(base, seq_arrays, case_seed(scenario, base, draw))
             arrays["obj_scene_friction"] = np.array(factor * floor_friction(scenario))
         else:
-            arrays = P.perturb(perturbation, seq_arrays, case_seed(scenario, perturbation))
+            arrays = P.perturb(perturbation, seq_arrays, case_seed(scenario, perturbation, draw))
         seq = validate_sequence(arrays, f"{scenario}/{perturbation}")
         labels = label_sequence(seq, cfg)
         stages = prepare_stages(seq, cfg, None)
@@ -484,11 +503,15 @@ def run(
     cfg=None,
     perturbations: list[str] | None = None,
     jobs: int = 1,
+    draw: int = 0,
+    sim_seed: int = 0,
 ) -> dict:
     """Simulate each scenario once, label it under each perturbation and compare.
 
     Returns ``{scenario: {perturbation: figures}}`` (``hands_*`` only for scenarios with an
-    object). ``jobs`` > 1 runs simulations and cases in that many processes.
+    object). ``jobs`` > 1 runs simulations and cases in that many processes. ``draw`` and
+    ``sim_seed`` (0: the table's) give other noise draws and other simulated amplitudes of
+    the same cases: targets should hold on them too.
     """
     from joblib import Parallel, delayed
 
@@ -504,7 +527,9 @@ def run(
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(out_dir or tmp)
         root.mkdir(parents=True, exist_ok=True)
-        data = dict(zip(names, map_(scenario_data, [(n, duration_s, root) for n in names])))
+        data = dict(
+            zip(names, map_(scenario_data, [(n, duration_s, root, sim_seed) for n in names]))
+        )
         cases = [
             (n, p)
             for n in names
@@ -514,7 +539,7 @@ def run(
         ] + [(n, p) for n in names for p in perts if p in FRICTION_CASES and props(n).push]
         cases_dir = None if out_dir is None else root / "cases"
         args = [
-            (n, p, data[n][0], data[n][1], cfg, cases_dir and cases_dir / f"{n}_{p}")
+            (n, p, data[n][0], data[n][1], cfg, cases_dir and cases_dir / f"{n}_{p}", draw)
             for n, p in cases
         ]
         figures = map_(run_case, args)
@@ -616,13 +641,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=None, help="seconds per scenario")
     parser.add_argument("--out", type=Path, default=None, help="keep the simulations and cases")
     parser.add_argument("--jobs", type=int, default=1, help="parallel processes")
+    parser.add_argument(
+        "--draw", type=int, default=0, help="another noise draw of every perturbation (0: the "
+        "table's)"
+    )  # fmt: skip
+    parser.add_argument(
+        "--sim-seed", type=int, default=0, help="simulate with other amplitudes (±15 %%; 0: "
+        "nominal)"
+    )  # fmt: skip
     args = parser.parse_args(argv)
     try:
         perts = parse_perturbations(args.perturb)
         available_scenarios(args.scenarios)
     except ValueError as exc:
         parser.error(str(exc))
-    results = run(args.scenarios, args.duration, args.out, perturbations=perts, jobs=args.jobs)
+    results = run(
+        args.scenarios, args.duration, args.out, perturbations=perts, jobs=args.jobs,
+        draw=args.draw, sim_seed=args.sim_seed,
+    )  # fmt: skip
     print(format_table(results))
     ok = all(r["passed"] for cases in results.values() for r in cases.values())
     n = sum(len(c) for c in results.values())
