@@ -224,11 +224,17 @@ def sliding_push_N(
     return np.where(slides[:, None], ramp[:, None] * (object_force_W - scene), 0.0), slides
 
 
+def tangential(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """(..., 3) the part of ``v`` (..., 3) along the surface: its ``normal`` (..., 3, unit)
+    component removed (same units as ``v``)."""
+    return v - np.sum(v * normal, axis=-1, keepdims=True) * normal
+
+
 def slide_velocity(v_rel_mps: np.ndarray, normal: np.ndarray, touching: np.ndarray) -> np.ndarray:
     """(T, 3) m/s, world: how an object slides as a whole, the mean over its ``touching``
     (T, C) points of their velocities ``v_rel_mps`` (T, C, 3) along the surface (``normal``
     (T, C, 3) removed); 0 in frames where none touches."""
-    v_tangent = v_rel_mps - np.einsum("tci,tci->tc", v_rel_mps, normal)[..., None] * normal
+    v_tangent = tangential(v_rel_mps, normal)
     count = np.maximum(touching.sum(axis=1), 1)[:, None]
     return (v_tangent * touching[..., None]).sum(axis=1) / count
 

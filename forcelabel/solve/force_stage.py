@@ -45,7 +45,7 @@ import casadi as ca
 import numpy as np
 
 from forcelabel.config import Config, Options
-from forcelabel.contact_geometry import slide_ramp, slide_velocity
+from forcelabel.contact_geometry import slide_ramp, slide_velocity, tangential
 from forcelabel.contact_law import kinetic_scales_with_normal
 from forcelabel.layout import GEO_NORMAL, GEO_V_REL, TAU_JOINTS, TAU_ROOT
 from forcelabel.solve.problem import ProblemData
@@ -361,7 +361,7 @@ def _coulomb_rows(data: ProblemData, var: StageVariables, forms, active: np.ndar
         )
     geo = data.geometry[:, points]
     normal, v = geo[..., GEO_NORMAL], geo[..., GEO_V_REL]
-    v_tangent = v - np.einsum("tci,tci->tc", v, normal)[..., None] * normal
+    v_tangent = tangential(v, normal)
     touching = forms.distance_gate[:, points] >= 0.5  # within d0 of the scene
     threshold = cfg.contact_law.object_scene_slide_mps
     speed = np.linalg.norm(slide_velocity(v, normal, touching), axis=1)
