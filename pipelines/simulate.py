@@ -121,7 +121,7 @@ from __future__ import annotations
 import argparse
 import time
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import mujoco
@@ -1464,6 +1464,11 @@ class Gains:
     reg_seat_feet, seat_feet_lever : seated (scenarios i, j): weight (per N²) pulling the
         feet's total vertical force to ``seat_feet_lever`` × the lever-rule share of the
         weight (the COM's place between the buttocks' midpoint and the feet's centre).
+    reg_leg_torque : seated only, weight (per (N·m)²) pulling the leg joints' torques
+        (:data:`LEG_JOINTS`, at the desired accelerations) to zero: a sitter with relaxed legs.
+        0 (off) keeps the nominal seated person, who braces feet against seat; 1e-4 removes
+        the brace (docs/decisions.md#seated-split); 1e-3, and any value without
+        ``reg_seat_feet``, diverged.
     """
 
     joint_hz: float = 2.0
@@ -1480,10 +1485,15 @@ class Gains:
     weight_box: float = 1e-2
     reg_seat_feet: float = 1e-5
     seat_feet_lever: float = 0.6
+    reg_leg_torque: float = 0.0
 
 
 LAMBDA_FLOOR_REG = 1e-7
 """Smallest regularisation of every constraint-force unknown (keeps the λ block invertible)."""
+
+
+LEG_JOINTS = (1, 2, 4, 5, 7, 8, 10, 11)
+"""SMPL joints of the legs: hips, knees, ankles, feet."""
 
 
 class WholeBodyController:
@@ -1525,6 +1535,7 @@ class WholeBodyController:
         self.landed = np.ones(2, dtype=bool)
         self.last = {}
         self.seat_pts = [_scene_point(sm, p) for p in SEAT_PARTS] if sc.seat else []
+        self.leg_dofs = [int(sm.dofadr[j]) + a for j in LEG_JOINTS for a in range(3)]
 
     def set_welds(self, data) -> None:
         """Fix the weld relative poses at the current state (palm point on the box) and write
@@ -1671,6 +1682,14 @@ class WholeBodyController:
                 q_ext += J[:3].T @ f
 
         Phi = np.hstack(phi) if phi else np.zeros((nv, 0))
+        if self.sc.seat and g.reg_leg_torque > 0:
+            # relaxed legs: each leg dof's torque at the desired accelerations,
+            # (M q̈* + h − Q)_r − Φ_r λ (N·m), pulled to zero
+            bias = M @ qacc_des + h - q_ext
+            for r in self.leg_dofs:
+                cols = np.flatnonzero(Phi[r])
+                reg.append((dict(zip(cols.tolist(), Phi[r, cols].tolist())), g.reg_leg_torque,
+                            float(bias[r])))  # fmt: skip
         K = np.vstack(kin_J) if kin_J else np.zeros((0, nv))
         kb = np.concatenate(kin_b) if kin_b else np.zeros(0)
         U = self.unactuated
@@ -2241,9 +2260,25 @@ seat keys only in i, j, where ``ground_force`` is the feet's alone). Scalars: ``
 ``physics_dt_s``, ``body_mass``, ``obj_mass``, ``gravity`` (3,), ``averaging`` (str)."""
 
 
+def parse_gains(settings) -> Gains:
+    """:class:`Gains` with ``NAME=VALUE`` texts (e.g. ``reg_leg_torque=1e-4``) over the
+    defaults; a ValueError names an unknown setting or a value that is not a number."""
+    known = {f.name for f in fields(Gains)}
+    values = {}
+    for text in settings or ():
+        name, sep, value = text.partition("=")
+        if not sep or name not in known:
+            raise ValueError(f"gains {text!r}: expected NAME=VALUE, NAME one of {sorted(known)}")
+        try:
+            values[name] = float(value)
+        except ValueError:
+            raise ValueError(f"gains {text!r}: {value!r} is not a number") from None
+    return replace(Gains(), **values)
+
+
 def simulate(
     scenario: str, duration_s: float | None = None, out_dir: Path | None = None, seed: int = 0,
-    fps_hz: float = FPS_HZ,
+    fps_hz: float = FPS_HZ, gains: Gains = Gains(),
 ) -> dict:  # fmt: skip
     """Simulate one scenario and (optionally) write ``seq.npz`` and ``truth.npz``.
 
@@ -2259,6 +2294,8 @@ def simulate(
     seed : 0 = nominal amplitudes; other seeds vary them by up to ±15 %.
     fps_hz : recording rate, frames/s (:func:`steps_per_frame`); a rate other than 30 fps
         writes to ``<scenario>_<name>_<fps>fps``.
+    gains : controller settings (:class:`Gains`, :func:`parse_gains`): another simulated
+        person, e.g. a sitter with relaxed legs.
 
     Returns
     -------
@@ -2266,7 +2303,7 @@ def simulate(
     errors), ``checks`` (:func:`newton_check` and :func:`kinematic_check` summaries) and
     ``paths`` (``{"seq": Path, "truth": Path}`` or None).
     """
-    run = run_scenario(scenario, duration_s, seed, fps_hz=fps_hz)
+    run = run_scenario(scenario, duration_s, seed, gains, fps_hz=fps_hz)
     nc = newton_check(run.truth)
     checks = {k: v for k, v in nc.items() if not k.endswith("_N") or k == "third_law_max_N"}
     checks["kinematic"] = kinematic_check(run.seq, run.truth)
@@ -2285,19 +2322,27 @@ def simulate(
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m pipelines.simulate {a,...,j,all} --out DIR [--duration S] [--seed N]
-    [--fps F]``."""
+    [--fps F] [--gains NAME=VALUE ...]``."""
     parser = argparse.ArgumentParser(description="simulate ground-truth force sequences")
     parser.add_argument("scenario", choices=[*SCENARIOS, "all"])
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--duration", type=float, default=None, help="recorded length, s")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--fps", type=float, default=FPS_HZ, help="recording rate, frames/s")
+    parser.add_argument(
+        "--gains", action="append", metavar="NAME=VALUE", help="a controller setting over the "
+        "defaults (Gains), e.g. reg_leg_torque=1e-4; repeatable"
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    try:
+        gains = parse_gains(args.gains)
+    except ValueError as exc:
+        parser.error(str(exc))
     names = SCENARIOS if args.scenario == "all" else (args.scenario,)
     status = 0
     for name in names:
         try:
-            res = simulate(name, args.duration, args.out, args.seed, args.fps)
+            res = simulate(name, args.duration, args.out, args.seed, args.fps, gains)
         except (RuntimeError, ValueError) as exc:
             print(f"{name}: FAILED: {exc}")
             status = 1

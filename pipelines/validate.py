@@ -341,16 +341,20 @@ def _load_npz(path: Path) -> dict:
 
 
 def scenario_data(
-    name: str, duration_s: float | None, root: Path, sim_seed: int = 0
+    name: str, duration_s: float | None, root: Path, sim_seed: int = 0, sim_gains=()
 ) -> tuple[dict, dict]:
     """``(seq, truth)`` arrays of scenario ``name``: read from ``root`` when a simulation of
-    the same length (and simulator seed: 0 the nominal amplitudes, others vary them by up to
-    ±15 %) is there, else simulated (and written there)."""
+    the same length (simulator seed: 0 the nominal amplitudes, others vary them by up to
+    ±15 %; controller settings ``sim_gains``, ``NAME=VALUE`` texts of
+    :func:`pipelines.simulate.parse_gains`) is there, else simulated (and written there)."""
     from pipelines import simulate as S
 
+    gains = S.parse_gains(sim_gains)
     folder = root / f"{name}_{S.SCENARIO_NAMES.get(name, name)}"
     if sim_seed:
         folder = folder.with_name(f"{folder.name}_seed{sim_seed}")
+    for text in sorted(sim_gains):
+        folder = folder.with_name(f"{folder.name}_{text.replace('=', '')}")
     length = duration_s if duration_s is not None else S.DEFAULT_DURATION_S[name]
     frames = int(round(length * S.FPS_HZ)) + 1
     seq_path, truth_path = folder / "seq.npz", folder / "truth.npz"
@@ -358,7 +362,7 @@ def scenario_data(
         seq, truth = _load_npz(seq_path), _load_npz(truth_path)
         if len(truth["time_s"]) == frames and len(seq["root_orient"]) == frames:
             return seq, truth
-    sim = S.simulate(name, duration_s, seed=sim_seed)
+    sim = S.simulate(name, duration_s, seed=sim_seed, gains=gains)
     folder.mkdir(parents=True, exist_ok=True)
     S.write_npz(seq_path, sim["seq"])
     S.write_npz(truth_path, sim["truth"])
@@ -505,13 +509,15 @@ def run(
     jobs: int = 1,
     draw: int = 0,
     sim_seed: int = 0,
+    sim_gains=(),
 ) -> dict:
     """Simulate each scenario once, label it under each perturbation and compare.
 
     Returns ``{scenario: {perturbation: figures}}`` (``hands_*`` only for scenarios with an
     object). ``jobs`` > 1 runs simulations and cases in that many processes. ``draw`` and
     ``sim_seed`` (0: the table's) give other noise draws and other simulated amplitudes of
-    the same cases: targets should hold on them too.
+    the same cases: targets should hold on them too. ``sim_gains`` (``NAME=VALUE`` texts)
+    simulate another person (:class:`pipelines.simulate.Gains`).
     """
     from joblib import Parallel, delayed
 
@@ -527,9 +533,8 @@ def run(
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(out_dir or tmp)
         root.mkdir(parents=True, exist_ok=True)
-        data = dict(
-            zip(names, map_(scenario_data, [(n, duration_s, root, sim_seed) for n in names]))
-        )
+        sims = map_(scenario_data, [(n, duration_s, root, sim_seed, sim_gains) for n in names])
+        data = dict(zip(names, sims))
         cases = [
             (n, p)
             for n in names
@@ -649,15 +654,23 @@ def main(argv: list[str] | None = None) -> int:
         "--sim-seed", type=int, default=0, help="simulate with other amplitudes (±15 %%; 0: "
         "nominal)"
     )  # fmt: skip
+    parser.add_argument(
+        "--sim-gains", action="append", default=[], metavar="NAME=VALUE", help="simulate "
+        "with a controller setting over the defaults (pipelines.simulate.Gains), e.g. "
+        "reg_leg_torque=1e-4 (a seated person with relaxed legs); repeatable"
+    )  # fmt: skip
     args = parser.parse_args(argv)
     try:
         perts = parse_perturbations(args.perturb)
         available_scenarios(args.scenarios)
+        from pipelines.simulate import parse_gains
+
+        parse_gains(args.sim_gains)
     except ValueError as exc:
         parser.error(str(exc))
     results = run(
         args.scenarios, args.duration, args.out, perturbations=perts, jobs=args.jobs,
-        draw=args.draw, sim_seed=args.sim_seed,
+        draw=args.draw, sim_seed=args.sim_seed, sim_gains=tuple(args.sim_gains),
     )  # fmt: skip
     print(format_table(results))
     ok = all(r["passed"] for cases in results.values() for r in cases.values())

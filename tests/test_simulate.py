@@ -405,6 +405,40 @@ def test_seated_i(more_runs):
 
 
 @pytest.mark.slow
+def test_a_sitter_with_relaxed_legs_does_not_brace(more_runs):
+    """``reg_leg_torque`` (another simulated person, docs/decisions.md#seated-split): pulling
+    the leg torques to zero removes the nominal sitter's brace (seat pushing the body one way,
+    floor the feet the other). 2 s measured: seat horizontal RMS 3.68 → 1.11 % BW, leg-torque
+    RMS 6.0 → 2.7 N·m; the feet still carry load and the lean still moves it."""
+    nominal = more_runs["i", 2.0]["truth"]
+    relaxed = sim.simulate("i", 2.0, gains=sim.parse_gains(["reg_leg_torque=1e-4"]))
+    _assert_newton_and_upright(relaxed)
+    legs = [j - 1 for j in sim.LEG_JOINTS]
+
+    def seat_shear_and_leg_torque(truth):
+        shear = np.sqrt(np.mean(np.sum(truth["seat_force"][:, :2] ** 2, axis=1)))  # N
+        tau = truth["joint_torque"].reshape(len(truth["time_s"]), -1, 3)  # (T, 23, 3) N·m
+        return shear, np.sqrt(np.mean(np.sum(tau[:, legs] ** 2, axis=2)))
+
+    shear_n, legs_n = seat_shear_and_leg_torque(nominal)
+    shear_r, legs_r = seat_shear_and_leg_torque(relaxed["truth"])
+    assert shear_r < 0.5 * shear_n
+    assert legs_r < 0.6 * legs_n
+    W = float(nominal["body_mass"]) * 9.81
+    ground_z = relaxed["truth"]["ground_force"][:, 2]
+    assert np.all(ground_z > 0.05 * W) and np.ptp(ground_z) > 0.03 * W
+
+
+def test_gains_settings_are_parsed_and_unknown_ones_named():
+    assert sim.parse_gains(["reg_leg_torque=1e-4"]).reg_leg_torque == 1e-4
+    assert sim.parse_gains([]) == sim.Gains()
+    with pytest.raises(ValueError, match="reg_leg_torqe"):
+        sim.parse_gains(["reg_leg_torqe=1e-4"])
+    with pytest.raises(ValueError, match="not a number"):
+        sim.parse_gains(["reg_leg_torque=much"])
+
+
+@pytest.mark.slow
 def test_seated_voxels_j_is_i_with_an_occupancy_grid(more_runs):
     i, j = more_runs["i", 2.0], more_runs["j", 2.0]
     for key in i["truth"]:
