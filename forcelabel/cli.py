@@ -149,6 +149,9 @@ def cmd_solve(args) -> int:
     offset_mm = 1000 * labels.meta["ground_offset_m"]
     if abs(offset_mm) >= 1.0:
         print(f"  ground       moved {offset_mm:+.1f} mm to where the planted points rest")
+    for side, gap_m in (labels.meta.get("hand_offset_m") or {}).items():
+        if 1000 * gap_m >= 1.0:
+            print(f"  {side + ' hand':12s} object surface moved {1000 * gap_m:.1f} mm out to it")
     verdict = "PASS" if q["passed"] else "FAIL"
     print(f"  quality      {verdict} ({q['pass_rule']})")
     print(f"wrote {out}")

@@ -325,6 +325,14 @@ class ContactLawConfig:
         a seat under a seated capture's buttocks). Only planted points nearest the plane count
         (not soles on a step or a platform); seated with the feet on the floor, the feet are
         the lowest of them (docs/decisions.md#ground-calibration).
+    hand_calibration_m : the most a hand's grasped surface is moved out to it, m
+        (:func:`forcelabel.contact_geometry.grasp_gap_m`; 0 turns it off). Per hand, the
+        median gap between its nearest point and the object over the frames where the object
+        is carried (no object point within ``d0`` of the scene) and the hand is within this
+        of it, in at least half of them; the object's surface at that hand's points is then
+        moved out by the gap (a capture's hand pose or object mesh off by it). A hand floating
+        more than ``d0`` off a carried box can push on it only through the gate's tail, and
+        18 mm off it could not hold it (docs/decisions.md#hand-calibration).
     object_scene_mu : a known Coulomb friction coefficient between the object and the static
         scene (dimensionless, ≥ 0; None: unknown, the default). A sequence's own
         ``obj_scene_friction`` wins over it. Given, the object–scene points obey Coulomb's
@@ -364,6 +372,7 @@ class ContactLawConfig:
     kinetic_gate: str = "hand"
     scene_friction_source: str = "required_force"
     ground_calibration_m: float = 0.02
+    hand_calibration_m: float = 0.02
     object_scene_mu: float | None = None
     object_scene_slide_mps: float = 0.01
 
@@ -392,7 +401,8 @@ class ContactLawConfig:
         mu = self.object_scene_mu
         if mu is not None and not (isinstance(mu, (int, float)) and np.isfinite(mu) and mu >= 0):
             raise ValueError(f"contact law: object_scene_mu must be a number >= 0, got {mu!r}")
-        for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m", "object_scene_slide_mps"):
+        for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m", "hand_calibration_m",
+                     "object_scene_slide_mps"):  # fmt: skip
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 

@@ -11,6 +11,7 @@ resulting forces to generalized forces. Shapes (T, C, ...); world frame; SI unit
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -186,6 +187,45 @@ def planted_ground_offset_m(
         return 0.0
     offset = float(np.median(lowest))
     return offset if abs(offset) <= limit_m else 0.0
+
+
+def grasp_gap_m(
+    hand_in: ContactInputs, sides, carried: np.ndarray, limit_m: float
+) -> dict[str, float]:
+    """Per hand, how far its points float off the object while the object is carried, m.
+
+    Per frame, the signed distance of the hand's nearest point (``sides`` (C,): each point's
+    ``"left"`` / ``"right"``); the median over the ``carried`` (T,) frames where it is within
+    ``limit_m``. 0 for a hand within ``limit_m`` in fewer than half of the carried frames (it
+    does not hold the object), a median ≤ 0 (touching or inside: the law's buffer and its
+    deep-penetration gate handle those) or ``limit_m`` = 0.
+    """
+    gaps = {}
+    carried = np.asarray(carried, dtype=bool)
+    for side in ("left", "right"):
+        mask = np.array([s == side for s in sides], dtype=bool)
+        if not mask.any() or not carried.any() or limit_m <= 0:
+            gaps[side] = 0.0
+            continue
+        nearest = hand_in.signed_distance_m[carried][:, mask].min(axis=1)
+        near = nearest[nearest <= limit_m]
+        gap = float(np.median(near)) if 2 * near.size >= nearest.size else 0.0
+        gaps[side] = max(gap, 0.0)
+    return gaps
+
+
+def surface_moved_out(inputs, gap_m):
+    """``inputs`` (these :class:`ContactInputs` or their torch twin) with the surface moved
+    ``gap_m`` (C,) m (an array of the same kind) out along its normal at each point:
+    ``x + g n``, ``p̃ − g n``, ``d − g``. The velocity ``ṗ̃`` stays (a rotating object's
+    material velocity there changes by ``ω × g n``: 1 cm/s at 0.5 rad/s and 2 cm)."""
+    shift = inputs.normal * gap_m[:, None]
+    return dataclasses.replace(
+        inputs,
+        nearest_W=inputs.nearest_W + shift,
+        p_rel_m=inputs.p_rel_m - shift,
+        signed_distance_m=inputs.signed_distance_m - gap_m,
+    )
 
 
 def sliding_push_N(

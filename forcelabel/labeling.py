@@ -22,11 +22,13 @@ from forcelabel.body_mass import mass_record
 from forcelabel.config import Config
 from forcelabel.contact_geometry import (
     ContactInputs,
+    grasp_gap_m,
     hand_contact_inputs,
     object_scene_inputs,
     planted_ground_offset_m,
     scene_contact_inputs,
     sliding_push_N,
+    surface_moved_out,
 )
 from forcelabel.dynamics import JOINTS, body_dynamics, generalized_force, point_motion
 from forcelabel.kinematics import body_trajectory, object_trajectory
@@ -113,6 +115,9 @@ class Stages:
     ground_offset_m: float = 0.0
     """How far the static scene (ground plane, mesh, grid) was moved to the planted points
     (m, up > 0; :meth:`forcelabel.geometry.scene.Scene.shifted`)."""
+    hand_offset_m: dict | None = None
+    """Per hand (``"left"``, ``"right"``), how far the object's surface was moved out to it,
+    m (:func:`forcelabel.contact_geometry.grasp_gap_m`); None without an object."""
     object_scene_mu: float | None = None
     """The known object–scene Coulomb friction (None: unknown), from
     :func:`object_scene_friction`; ``object_scene_mu_source`` says where it came from."""
@@ -173,9 +178,15 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         m["a_W"],
         m["dw_W"],
     )
-    stages.hand_in = hand_contact_inputs(body, dyn, moving, obj_dyn.acom_W, seq.gravity_mps2)
+    hand_in = hand_contact_inputs(body, dyn, moving, obj_dyn.acom_W, seq.gravity_mps2)
     candidates = object_candidate_points(obj_body, obj.verts_m, obj.faces)
     stages.obj_scene_in = object_scene_inputs(obj_dyn, candidates, scene)
+    # a hand floating off a carried object: its grasped surface moved out to it
+    carried = stages.obj_scene_in.signed_distance_m.min(axis=1) > cfg.contact_law.d0_m
+    sides = body.hand_points.side
+    stages.hand_offset_m = grasp_gap_m(hand_in, sides, carried, cfg.contact_law.hand_calibration_m)
+    stages.hand_in = surface_moved_out(hand_in, np.array([stages.hand_offset_m.get(s, 0.0)
+                                                          for s in sides]))  # fmt: skip
     stages.obj_body, stages.obj_dyn = obj_body, obj_dyn
     stages.object_scene_mu, stages.object_scene_mu_source = object_scene_friction(seq, cfg)
     if stages.object_scene_mu is not None and source == "required_force":
@@ -317,6 +328,7 @@ def _assemble(
         "body_mass": mass_record(st.body.segments, st.body.total_mass_kg),
         "object": None if st.obj_body is None else st.obj_body.describe(),
         "ground_offset_m": st.ground_offset_m,
+        "hand_offset_m": st.hand_offset_m,
         "object_scene_mu": st.object_scene_mu,
         "object_scene_mu_source": st.object_scene_mu_source,
         "solver": {

@@ -24,6 +24,12 @@ left); "local" rotations are the axis-angle vectors of ``root_orient`` (rest →
 ``jitter_lo``      i.i.d. noise, 0.5 mm on positions, 0.0015 rad on every rotation
 ``jitter_hi``      1.5 mm / 0.004 rad
 =================  ==========================================================================
+
+:data:`VARIANTS` are held-out-like versions, not in the table: the same defects at other sizes
+(``lift4``, ``lift12``, ``lower8``, ``lower25``, ``hands_off6`` … ``hands_off18``,
+``hands_in5``, ``hands_in15``, ``jitter_mid`` 1 mm / 0.003 rad) and several at once
+(``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
+off, ``jitter_lo``; ``all_in``: the default body, 15 mm down, palms 10 mm in, ``jitter_lo``).
 """
 
 from __future__ import annotations
@@ -418,14 +424,64 @@ PERTURBATIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "jitter_hi": jitter_hi,
 }
 """Every perturbation by name, in the validator's order."""
-NEEDS_OBJECT = frozenset({"hands_off12", "hands_in10"})
+
+
+def _then(*steps: Callable[[dict, np.random.Generator], dict]):
+    """One perturbation applying ``steps`` in order (one generator, drawn in that order)."""
+
+    def combined(seq_arrays: dict, rng: np.random.Generator) -> dict:
+        for step in steps:
+            seq_arrays = step(seq_arrays, rng)
+        return seq_arrays
+
+    return combined
+
+
+def _shifted(dz_m: float):
+    return lambda seq_arrays, rng=None: shift_up(seq_arrays, dz_m)
+
+
+def _faces_moved(outward_m: float):
+    return lambda seq_arrays, rng=None: move_grasped_faces(seq_arrays, outward_m)
+
+
+VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
+    "lift4": _shifted(0.004),
+    "lift12": _shifted(0.012),
+    "lower8": _shifted(-0.008),
+    "lower25": _shifted(-0.025),
+    "hands_off6": _faces_moved(-0.006),
+    "hands_off9": _faces_moved(-0.009),
+    "hands_off15": _faces_moved(-0.015),
+    "hands_off18": _faces_moved(-0.018),
+    "hands_in5": _faces_moved(0.005),
+    "hands_in15": _faces_moved(0.015),
+    "jitter_mid": lambda seq_arrays, rng: jitter(seq_arrays, rng, 0.001, 0.003),
+    "default_body_jit": _then(default_body, jitter_lo),
+    "body_off_jit": _then(body_off, jitter_lo),
+    "lift8_jit": _then(lift8, jitter_lo),
+    "lower15_jit": _then(lower15, jitter_lo),
+    "hands_off12_jit": _then(hands_off12, jitter_lo),
+    "hands_in10_jit": _then(hands_in10, jitter_lo),
+    "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
+    "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
+}
+"""Held-out-like perturbations (other sizes, several at once; see the module docstring):
+``python -m pipelines.validate --perturb variants``."""
+_HANDS = ("hands_off", "hands_in", "all_")
+NEEDS_OBJECT = frozenset(n for n in (*PERTURBATIONS, *VARIANTS) if n.startswith(_HANDS))
 """Perturbations that apply only to sequences with an object."""
-NOISY = frozenset({"jitter_lo", "jitter_hi"})
+NOISY = frozenset(
+    {"jitter_lo", "jitter_hi", "jitter_mid"} | {n for n in VARIANTS if n.endswith("_jit")}
+    | {"all_off", "all_in"}
+)  # fmt: skip
 """Perturbations that add noise (the validator's looser joint-torque target)."""
 
 
 def perturb(name: str, seq_arrays: dict, seed: int = 0) -> dict:
-    """``PERTURBATIONS[name]`` applied with ``numpy.random.default_rng(seed)``."""
-    if name not in PERTURBATIONS:
-        raise ValueError(f"unknown perturbation {name!r}; choose from {tuple(PERTURBATIONS)}")
-    return PERTURBATIONS[name](seq_arrays, np.random.default_rng(seed))
+    """``PERTURBATIONS[name]`` (or ``VARIANTS[name]``) applied with
+    ``numpy.random.default_rng(seed)``."""
+    known = PERTURBATIONS | VARIANTS
+    if name not in known:
+        raise ValueError(f"unknown perturbation {name!r}; choose from {tuple(known)}")
+    return known[name](seq_arrays, np.random.default_rng(seed))

@@ -430,6 +430,7 @@ class DynamicTerms:
         self.core, self.stats, self.dtype = core, core.stats, dtype
         self.templates = templates
         self._ground: dict[str, float] = {}
+        self._hands: dict[str, dict] = {}
         self._cfg: dict[str, object] = {}
         self.rest_offsets: dict[str, np.ndarray] = {}
         for store in core.paths:
@@ -438,6 +439,7 @@ class DynamicTerms:
             for name in ds.names:
                 meta = ds.attrs(name)["meta"]
                 self._ground[name] = float(meta.get("ground_offset_m", 0.0))
+                self._hands[name] = meta.get("hand_offset_m") or {}
                 self._cfg[name] = cfg
                 self.rest_offsets[name] = np.asarray(meta["body"]["rest_offsets_m"], float)
         self._shared: dict[str, DynamicLoss] = {}
@@ -450,8 +452,9 @@ class DynamicTerms:
         if key is None:
             template = self.templates[name]
             cfg = self._cfg[name]
+            hands = json.dumps(self._hands[name], sort_keys=True)  # the same hand calibration
             digest = hashlib.sha256(
-                (description_digest(template) + cfg.digest()).encode()
+                (description_digest(template) + cfg.digest() + hands).encode()
             ).hexdigest()
             key = self._key[name] = (digest, self._ground[name])
         if key not in self._losses:
@@ -459,8 +462,9 @@ class DynamicTerms:
             base = self._shared.get(key[0])
             if base is None:
                 base = DynamicLoss(
-                    template, self.core.window, cfg=self._cfg[name], ground_offset_m=key[1]
-                ).to(self.dtype)
+                    template, self.core.window, cfg=self._cfg[name], ground_offset_m=key[1],
+                    hand_offset_m=self._hands[name],
+                ).to(self.dtype)  # fmt: skip
                 self._shared[key[0]] = base
                 loss = base
             else:  # the same body and object: share the object's grid, own scene

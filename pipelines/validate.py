@@ -489,10 +489,14 @@ def available_scenarios(scenarios: str | None) -> list[str]:
 
 
 def parse_perturbations(text: str | None) -> list[str]:
-    """``"all"`` / None → every perturbation; ``"a,b"`` → those (validated)."""
+    """``"all"`` / None → every perturbation of the table; ``"variants"`` → the held-out-like
+    :data:`pipelines.perturb.VARIANTS`; ``"a,b"`` → those (validated)."""
     known = list(P.PERTURBATIONS) + list(FRICTION_CASES)
     if text is None or text == "all":
         return known
+    if text == "variants":
+        return list(P.VARIANTS)
+    known += list(P.VARIANTS)
     names = [t.strip() for t in text.split(",") if t.strip()]
     unknown = [n for n in names if n not in known]
     if unknown:
@@ -641,7 +645,8 @@ def main(argv: list[str] | None = None) -> int:
         "default scenarios the simulator has)"
     )  # fmt: skip
     parser.add_argument(
-        "--perturb", default="all", help=f"comma-separated, or all: {','.join(P.PERTURBATIONS)}"
+        "--perturb", default="all", help="comma-separated, all (the table: "
+        f"{','.join(P.PERTURBATIONS)}) or variants ({','.join(P.VARIANTS)})"
     )
     parser.add_argument("--duration", type=float, default=None, help="seconds per scenario")
     parser.add_argument("--out", type=Path, default=None, help="keep the simulations and cases")

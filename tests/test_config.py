@@ -13,8 +13,9 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "81a1884acd7101cd701f84b59e12217dd814cd486ec562e2f86e3cf16b54353f"
-"""``Config().digest()`` before and after issue #11 (option tables merging, frozen tables)."""
+DEFAULT_DIGEST = "ca927315aeb5820cfa7b86bc9ab6286a8cf0e14b098b54cedfc3b1402c82a0d7"
+"""``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
+changed by issue #8's ``hand_calibration_m`` (a new default that changes labels)."""
 
 
 def test_toml_round_trip_and_defaults(tmp_path):

@@ -7,7 +7,13 @@ import pytest
 from scipy.optimize import nnls
 
 from forcelabel.body import build_body
-from forcelabel.contact_geometry import ContactInputs, scene_contact_inputs, sliding_push_N
+from forcelabel.contact_geometry import (
+    ContactInputs,
+    grasp_gap_m,
+    scene_contact_inputs,
+    sliding_push_N,
+    surface_moved_out,
+)
 from forcelabel.contact_law import ContactLawConfig
 from forcelabel.contact_points import point_part
 from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE, body_dynamics
@@ -148,3 +154,47 @@ def test_a_sliding_box_is_pushed_with_mu_n_and_a_turning_one_is_not():
     turning = np.cross([0.0, 0.0, 0.1], corners)
     push, slides = sliding_push_N(weight, _box_bottom(turning), 0.3, law)
     assert not slides[0] and not push.any()
+
+
+def _palms_on_a_side_face(gaps_m) -> ContactInputs:
+    """Two hand points (left, right) against a box side face whose outward normal is +x,
+    each floating ``gaps_m`` (T, 2) m off it."""
+    gaps_m = np.asarray(gaps_m, float)
+    T = len(gaps_m)
+    normal = np.broadcast_to([1.0, 0.0, 0.0], (T, 2, 3)).copy()
+    nearest = np.zeros((T, 2, 3))
+    nearest[:, 1, 1] = 0.3  # the right palm 30 cm along the face
+    p_rel = normal * gaps_m[..., None]
+    return ContactInputs(
+        names=("left_palm", "right_palm"), points_W=nearest + p_rel, nearest_W=nearest,
+        p_rel_m=p_rel, normal=normal, signed_distance_m=gaps_m.copy(),
+        v_rel_mps=np.zeros((T, 2, 3)), friction_source=np.zeros((T, 2, 3)),
+        jacobian=None, group="hand",
+    )  # fmt: skip
+
+
+def test_a_hand_floating_off_a_carried_box_is_moved_onto_it():
+    T = 10
+    gaps = np.column_stack([np.full(T, 0.018), np.full(T, -0.003)])  # left off, right inside
+    gaps[0, 0] = 0.2  # one frame far off (not yet reached): left out of the median
+    carried = np.ones(T, dtype=bool)
+    carried[:2] = False  # on the floor: the 2nd frame's gap does not count either
+    gaps[1, 0] = 0.0
+    hands = _palms_on_a_side_face(gaps)
+    gap = grasp_gap_m(hands, ("left", "right"), carried, 0.02)
+    assert gap == {"left": pytest.approx(0.018), "right": 0.0}
+    moved = surface_moved_out(hands, np.array([gap["left"], gap["right"]]))
+    np.testing.assert_allclose(moved.signed_distance_m[2:, 0], 0.0, atol=1e-15)
+    np.testing.assert_allclose(moved.signed_distance_m[:, 1], -0.003)
+    # the law's inputs stay one geometry: p̃ = p − x, d = p̃ · n
+    np.testing.assert_allclose(moved.p_rel_m, moved.points_W - moved.nearest_W, atol=1e-15)
+    np.testing.assert_allclose(
+        np.einsum("tci,tci->tc", moved.p_rel_m, moved.normal), moved.signed_distance_m,
+        atol=1e-15,
+    )  # fmt: skip
+    # beyond the limit, or near in fewer than half of the carried frames: not a grasp
+    assert grasp_gap_m(hands, ("left", "right"), carried, 0.015)["left"] == 0.0
+    far = gaps.copy()
+    far[2:7, 0] = 0.05
+    assert grasp_gap_m(_palms_on_a_side_face(far), ("left", "right"), carried, 0.02)["left"] == 0.0
+    assert grasp_gap_m(hands, ("left", "right"), carried, 0.0) == {"left": 0.0, "right": 0.0}

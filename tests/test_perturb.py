@@ -175,9 +175,21 @@ def test_jitter_has_the_stated_std(name, sigma):
 def test_every_perturbation_returns_a_valid_new_dict():
     arrays = with_box_at_left_palm(12)
     keep = {k: np.copy(v) for k, v in arrays.items()}
-    for name in P.PERTURBATIONS:
+    for name in (*P.PERTURBATIONS, *P.VARIANTS):
         out = P.perturb(name, arrays, seed=1)
         assert out is not arrays
         validate_sequence(out, name)
     for key, value in keep.items():
         np.testing.assert_array_equal(arrays[key], value)
+
+
+def test_the_variants_are_the_table_s_defects_at_other_sizes_and_together():
+    arrays = with_box_at_left_palm(12)
+    lifted = P.perturb("lift12", arrays)
+    np.testing.assert_allclose(lifted["root_pos"][:, 2] - arrays["root_pos"][:, 2], 0.012)
+    both = P.perturb("lift8_jit", arrays, seed=3)
+    rise = both["root_pos"][:, 2] - arrays["root_pos"][:, 2]
+    assert abs(rise.mean() - P.LIFT_M) < 1e-3 and rise.std() > 1e-4  # lifted, then jittered
+    assert {"hands_off18", "all_off", "all_in"} <= P.NEEDS_OBJECT
+    assert "lift12" not in P.NEEDS_OBJECT and "lift12" not in P.NOISY
+    assert {"jitter_mid", "lift8_jit", "all_off"} <= P.NOISY

@@ -459,10 +459,12 @@ def test_forces_equal_the_labellers_on_a_box_under_the_palm(box_under_palm):
     palm and its sides: a linear region of the grid) equal the labeller's to rounding; of
     the other hand points only the fingertips are near the box, beside its edge, where both
     forces are < 0.5 % of the largest and agree to 0.2 % of it (the grid's error of d)."""
+    from forcelabel.contact_geometry import surface_moved_out
     from forcelabel.dynamics import ROOT_FORCE
     from forcelabel.object_model import object_candidate_points
 
     st, seq, cfg, palm = box_under_palm
+    assert st.hand_offset_m["right"] == pytest.approx(0.003, abs=5e-4)
     law = cfg.contact_law
     body, dyn, obj_dyn = st.body, st.dyn, st.obj_dyn
     scene = tg.StaticScene.from_sequence(seq, ground_offset_m=st.ground_offset_m)
@@ -479,8 +481,11 @@ def test_forces_equal_the_labellers_on_a_box_under_the_palm(box_under_palm):
     candidates = _t(object_candidate_points(st.obj_body, verts, faces))
     ours = {
         "scene": tg.scene_contact_inputs(scene, p, p_dot, p_ddot, body_source),
-        "hand": tg.hand_contact_inputs(
-            cube, motion, ph, ph_dot, _t(obj_dyn.acom_W), _t(seq.gravity_mps2)
+        "hand": surface_moved_out(  # the labeller's hand calibration (the palm 3 mm off)
+            tg.hand_contact_inputs(
+                cube, motion, ph, ph_dot, _t(obj_dyn.acom_W), _t(seq.gravity_mps2)
+            ),
+            _t([st.hand_offset_m[side] for side in body.hand_points.side]),
         ),  # fmt: skip
         "object_scene": tg.object_scene_inputs(motion, candidates, scene),
     }

@@ -88,11 +88,14 @@ def test_the_hand_forces_of_a_box_under_the_palm(cases):
     """The box of :func:`tests.test_dyn_loss.test_object_forces_enter_through_the_hand_jacobians`
     (its top face 3 mm under the right palm, κ on that point only): the torch residual,
     object filter, signed-distance grid and law included, is the NumPy one."""
+    from forcelabel.config import Config
+    from forcelabel.labeling import prepare_stages
     from tests.test_dyn_loss import _box_under_palm
 
     template, Q, tau, A, B = _box_under_palm(cases["sub1_box_000"])
     reference = dynamic_residual(template, Q, tau, A, B)
-    loss = DynamicLoss(template, len(Q))
+    hands = prepare_stages(template, Config(), None).hand_offset_m  # the labeller's calibration
+    loss = DynamicLoss(template, len(Q), hand_offset_m=hands)
     out = loss(_t(Q), _t(tau), _t(A), _t(B), _t(template.obj.rot), _t(template.obj.trans_m))
     W = reference.weight_N
     assert np.abs(reference.lambda_o).max() > 10.0  # the palm does push

@@ -140,15 +140,25 @@ def test_squat_and_sway_meets_the_targets():
 
 
 @pytest.mark.slow
-def test_box_lift_meets_the_targets():
+def test_box_lift_meets_the_targets(tmp_path):
     """Scenario (c), a 4 kg box lifted with hands welded to it, 2 s, as simulated and as a
-    capture would give it (0.5 mm / 0.0015 rad pose jitter; the palms 12 mm off the box): the
+    capture would give it (0.5 mm / 0.0015 rad pose jitter; the palms 12 or 18 mm off the box): the
     hand–object force against the truth, the object's own equations, no squeeze, and every
     frame's solve converged."""
     pytest.importorskip("mujoco")
-    from pipelines.validate import run
+    from pipelines import perturb as P
+    from pipelines.validate import run, run_case, scenario_data
 
-    cases = run("c", duration_s=2.0, perturbations=["clean", "jitter_lo", "hands_off12"])["c"]
+    cases = run(
+        "c", duration_s=2.0, out_dir=tmp_path, perturbations=["clean", "jitter_lo", "hands_off12"]
+    )["c"]
+    # the palms 18 mm off the box (past the table's 12): each hand's grasped surface is
+    # moved out to it (``hand_calibration_m``); before that, 74 % of the box's weight off
+    seq, truth = scenario_data("c", 2.0, tmp_path)
+    cases["hands_off18"] = run_case("c", "clean", P.move_grasped_faces(seq, -0.018), truth)
+    clean = cases["clean"]
+    assert cases["hands_off18"]["hand_rmse_pct_obj"] < clean["hand_rmse_pct_obj"] + 0.5
+    assert cases["hands_off18"]["torque_norm_ratio"] < clean["torque_norm_ratio"] + 0.05
     for perturbation, figures in cases.items():
         assert figures["passed"], (perturbation, figures["missed"])
         assert "hand_rmse_pct_obj" in figures and "squeeze_ratio" in figures

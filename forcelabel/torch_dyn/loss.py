@@ -22,8 +22,9 @@ geometry code) and the contact law (:mod:`forcelabel.torch_dyn.law`, the one def
 :mod:`forcelabel.contact_law` over the torch namespace). :func:`forcelabel.dyn_loss.
 dynamic_residual` is the NumPy reference it is tested against.
 
-Two things the labeller decides from a whole sequence are given here instead: the ground
-calibration (``ground_offset_m``, a label store's ``meta["ground_offset_m"]``) and, with a
+Three things the labeller decides from a whole sequence are given here instead: the ground
+calibration (``ground_offset_m``, a label store's ``meta["ground_offset_m"]``), the hand
+calibration (``hand_offset_m``, ``meta["hand_offset_m"]``) and, with a
 known object–scene friction, the push reaction that turns the feet's friction
 (:func:`forcelabel.contact_geometry.sliding_push_N`): it is not added, so templates with
 ``obj_scene_friction`` differ from the labeller in the feet's static-friction direction
@@ -39,6 +40,7 @@ import torch
 from torch import nn
 
 from forcelabel.config import Config
+from forcelabel.contact_geometry import surface_moved_out
 from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE
 from forcelabel.torch_dyn.body import TorchBody
 from forcelabel.torch_dyn.contact import ContactForces
@@ -124,6 +126,8 @@ class DynamicLoss(nn.Module):
         :func:`forcelabel.dyn_loss.labelling_config`).
     ground_offset_m : the labeller's ground calibration of the sequence, m (meta
         ``ground_offset_m``; 0: none).
+    hand_offset_m : the labeller's hand calibration, per hand (``"left"``, ``"right"``) how
+        far the object's surface was moved out to it, m (meta ``hand_offset_m``; None: none).
     root_actuated : count ``τ``'s root rows (default False: the root has no actuator).
     grid_spacing_m : the signed-distance grids' spacing for meshes and voxel scenes, m.
     body_model_file : as for :func:`forcelabel.labeling.label_sequence`.
@@ -136,6 +140,7 @@ class DynamicLoss(nn.Module):
         cfg: Config = Config(),
         *,
         ground_offset_m: float = 0.0,
+        hand_offset_m: dict | None = None,
         root_actuated: bool = False,
         grid_spacing_m: float = 0.01,
         body_model_file=None,
@@ -167,6 +172,8 @@ class DynamicLoss(nn.Module):
             self.object_surface = MovingSurface.from_mesh((obj.verts_m, obj.faces), grid_spacing_m)
             self.object_scale = float(obj_body.scale)
             self.register_buffer("object_com_O_m", torch.as_tensor(obj_body.com_O_m))
+        gaps = [(hand_offset_m or {}).get(side, 0.0) for side in body.hand_points.side]
+        self.register_buffer("hand_gap_m", torch.as_tensor(np.asarray(gaps, float)))
 
     @property
     def num_scene_points(self) -> int:
@@ -241,6 +248,8 @@ class DynamicLoss(nn.Module):
             hand_in = hand_contact_inputs(
                 self.object_surface, obj_motion, h, h_dot, a_com, self.gravity_W.to(h.dtype)
             )
+            if bool(self.hand_gap_m.any()):
+                hand_in = surface_moved_out(hand_in, self.hand_gap_m.to(h.dtype))
         lambda_s, lambda_o = self.contacts(scene_in, A, hand_in, B if hand_in is not None else None)
         generalized = body.generalized_force(motion, body.scene_point_joint,
                                              body.scene_point_offset_m, lambda_s)  # fmt: skip
