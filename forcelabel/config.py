@@ -505,7 +505,9 @@ class SolverConfig:
     w_hand_force : weight of the hand–object forces' size (by body weight; ``force_first``):
         a person applies no more force to an object than its motion needs. Joint effort alone
         does not see a force along a straight arm, so it let the fingertips on the top of a
-        pushed box lean on it (pressing down spares the legs). 0.1:
+        pushed box lean on it (pressing down spares the legs); under pose jitter the hands and
+        the object traded forces that only smoothed the human's noisy joint torques (a box
+        dragged by a side grasp, resting: lifted 27 N for one frame). 3:
         docs/decisions.md#hand-force-weight.
     w_smooth : weight of the coefficients' frame-to-frame change (coefficients / priors).
     smooth_coefficients : which coefficients that change is penalised for (names from
@@ -557,7 +559,7 @@ class SolverConfig:
     w_object: float = 1e3
     w_object_torque: float = 0.01
     w_joint_torque: float = 1e-3
-    w_hand_force: float = 0.1
+    w_hand_force: float = 3.0
     w_smooth: float = 1e-3
     smooth_coefficients: tuple = ("kappa",)
     w_prior: float = 1e-5

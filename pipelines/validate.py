@@ -109,7 +109,7 @@ SCENARIOS: dict[str, ScenarioProps] = {
     "b": ScenarioProps(),  # single support
     "c": ScenarioProps(has_object=True, holding=True),  # box lift
     "d": ScenarioProps(has_object=True, push=True),  # box push
-    "e": ScenarioProps(has_object=True, push=True, default=False),  # side-grasp drag
+    "e": ScenarioProps(has_object=True, push=True),  # side-grasp drag
     "f": ScenarioProps(),  # arm swing
     "g": ScenarioProps(has_object=True, holding=True),  # flat-palm box hold
     "h": ScenarioProps(has_object=True, push=True),  # tall box push

@@ -13,9 +13,10 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "ca927315aeb5820cfa7b86bc9ab6286a8cf0e14b098b54cedfc3b1402c82a0d7"
+DEFAULT_DIGEST = "777b226929fb1c424d932f752a3c815fa879593ef0e1e135e6f012c6f6e7fe82"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
-changed by issue #8's ``hand_calibration_m`` (a new default that changes labels)."""
+changed by issue #8's ``hand_calibration_m`` and ``w_hand_force`` 3 (defaults that change
+labels)."""
 
 
 def test_toml_round_trip_and_defaults(tmp_path):

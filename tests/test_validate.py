@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pipelines import perturb as P
 from pipelines.validate import (
     SCENARIOS,
     TARGETS,
@@ -22,7 +23,8 @@ from pipelines.validate import (
 
 
 def test_scenario_table_and_targets():
-    assert SCENARIOS["c"].holding and SCENARIOS["d"].push and not SCENARIOS["e"].default
+    assert SCENARIOS["c"].holding and SCENARIOS["d"].push and SCENARIOS["e"].push
+    assert parse_perturbations("variants") == list(P.VARIANTS)
     assert torque_target("a", "clean") == 0.3
     assert torque_target("a", "jitter_hi") == 0.5
     assert torque_target("d", "clean") == 0.6
