@@ -462,3 +462,19 @@ def test_the_sequence_friction_wins_over_the_configuration():
     assert object_scene_friction(seq(None, has_object=False), configured) == (None, None)
     with pytest.raises(ValueError, match="object_scene_mu"):
         ContactLawConfig(object_scene_mu=-0.1)
+
+
+def test_a_point_just_beyond_the_buffer_keeps_a_feasible_law_row():
+    """Just beyond ``d0`` the law's normal scalar at the lower bounds is ~1e-4 N of pull; where
+    only the kinetic variable of such a point is free, its row ``k ≥ m / μ`` must still hold at
+    ``v = 0`` (a frame of the box lift with 1.5 mm jitter, simulator seed 2, was infeasible for
+    DAQP, qpOASES and OSQP: its ground force 8.6 % BW off)."""
+    from types import SimpleNamespace
+
+    from forcelabel.solve.force_stage import _law_rows
+
+    var = SimpleNamespace(base_k=np.array([[-4e-5, 2.0]]), normal_unit=np.array([[0.0, 30.0]]))
+    active = np.array([[[False, False, True], [True, False, True]]])
+    rows, lower = _law_rows(var, active, Config(), np.full((1, 2), 2.0))
+    assert np.all(rows[0] @ np.zeros(6) >= lower[0])
+    assert lower[0, 1] == -2.0  # a pushing point's row is unchanged: k = 2 + 30 y ≥ m / μ

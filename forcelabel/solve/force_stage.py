@@ -298,7 +298,10 @@ def _mu_limits(data: ProblemData, cfg: Config) -> np.ndarray:
 def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config, mu_limit: np.ndarray):
     """Rows (T, C, 3C) and their lower bounds (T, C), one per point: ``k ≥ m / μ_limit``
     (InterPhys) or ``k ≥ 0`` (PhysPT) in the variables ``v``; −inf where neither the normal
-    nor the kinetic variable is free."""
+    nor the kinetic variable is free. As in :func:`_cone_rows`, ``k`` at the lower bounds
+    counts as ≥ 0: just beyond ``d0`` it is ~1e-4 N of pull, and a point whose normal variable
+    is not free then could not meet its row (DAQP, qpOASES and OSQP all failed on such a
+    frame of the box lift with 1.5 mm jitter, simulator seed 2)."""
     T, C = var.base_k.shape
     rows = np.zeros((T, C, C, 3))
     index = np.arange(C)
@@ -308,7 +311,7 @@ def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config, mu_limit: np
             inverse = np.where(mu_limit > 0, 1.0 / mu_limit, 0.0)
         rows[:, index, index, 2] = -coefficient_scales(cfg)[3] * inverse
     has_row = active[..., (0, 2)].any(axis=2)
-    return rows.reshape(T, C, 3 * C), np.where(has_row, -var.base_k, -np.inf)
+    return rows.reshape(T, C, 3 * C), np.where(has_row, -np.maximum(var.base_k, 0.0), -np.inf)
 
 
 def _cone_rows(var: StageVariables, forms, points: np.ndarray, mu, cfg: Config, active):
