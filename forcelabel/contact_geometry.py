@@ -214,6 +214,12 @@ def grasp_gap_m(
     return gaps
 
 
+def point_gaps_m(gaps_m: dict | None, sides) -> np.ndarray:
+    """(C,) m, each point's hand's gap from :func:`grasp_gap_m` (``gaps_m``, None: none) by
+    the points' ``sides``; 0 for a point on no hand that has one."""
+    return np.array([(gaps_m or {}).get(side, 0.0) for side in sides], dtype=float)
+
+
 def surface_moved_out(inputs, gap_m):
     """``inputs`` (these :class:`ContactInputs` or their torch twin) with the surface moved
     ``gap_m`` (C,) m (an array of the same kind) out along its normal at each point:

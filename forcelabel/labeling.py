@@ -26,6 +26,7 @@ from forcelabel.contact_geometry import (
     hand_contact_inputs,
     object_scene_inputs,
     planted_ground_offset_m,
+    point_gaps_m,
     scene_contact_inputs,
     sliding_push_N,
     surface_moved_out,
@@ -185,8 +186,7 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     carried = stages.obj_scene_in.signed_distance_m.min(axis=1) > cfg.contact_law.d0_m
     sides = body.hand_points.side
     stages.hand_offset_m = grasp_gap_m(hand_in, sides, carried, cfg.contact_law.hand_calibration_m)
-    stages.hand_in = surface_moved_out(hand_in, np.array([stages.hand_offset_m.get(s, 0.0)
-                                                          for s in sides]))  # fmt: skip
+    stages.hand_in = surface_moved_out(hand_in, point_gaps_m(stages.hand_offset_m, sides))
     stages.obj_body, stages.obj_dyn = obj_body, obj_dyn
     stages.object_scene_mu, stages.object_scene_mu_source = object_scene_friction(seq, cfg)
     if stages.object_scene_mu is not None and source == "required_force":

@@ -469,11 +469,13 @@ def test_a_point_just_beyond_the_buffer_keeps_a_feasible_law_row():
     only the kinetic variable of such a point is free, its row ``k ≥ m / μ`` must still hold at
     ``v = 0`` (a frame of the box lift with 1.5 mm jitter, simulator seed 2, was infeasible for
     DAQP, qpOASES and OSQP: its ground force 8.6 % BW off)."""
-    from types import SimpleNamespace
+    from forcelabel.solve.force_stage import StageVariables, _law_rows
 
-    from forcelabel.solve.force_stage import _law_rows
-
-    var = SimpleNamespace(base_k=np.array([[-4e-5, 2.0]]), normal_unit=np.array([[0.0, 30.0]]))
+    zeros = np.zeros((1, 2, 3))
+    var = StageVariables(
+        columns=np.zeros((1, 2, 3, 3)), base_force=zeros, normal_unit=np.array([[0.0, 30.0]]),
+        base_k=np.array([[-4e-5, 2.0]]), split=np.zeros((1, 2, 2)), upper=zeros,
+    )  # fmt: skip
     active = np.array([[[False, False, True], [True, False, True]]])
     rows, lower = _law_rows(var, active, Config(), np.full((1, 2), 2.0))
     assert np.all(rows[0] @ np.zeros(6) >= lower[0])

@@ -459,7 +459,7 @@ def test_forces_equal_the_labellers_on_a_box_under_the_palm(box_under_palm):
     palm and its sides: a linear region of the grid) equal the labeller's to rounding; of
     the other hand points only the fingertips are near the box, beside its edge, where both
     forces are < 0.5 % of the largest and agree to 0.2 % of it (the grid's error of d)."""
-    from forcelabel.contact_geometry import surface_moved_out
+    from forcelabel.contact_geometry import point_gaps_m, surface_moved_out
     from forcelabel.dynamics import ROOT_FORCE
     from forcelabel.object_model import object_candidate_points
 
@@ -485,7 +485,7 @@ def test_forces_equal_the_labellers_on_a_box_under_the_palm(box_under_palm):
             tg.hand_contact_inputs(
                 cube, motion, ph, ph_dot, _t(obj_dyn.acom_W), _t(seq.gravity_mps2)
             ),
-            _t([st.hand_offset_m[side] for side in body.hand_points.side]),
+            _t(point_gaps_m(st.hand_offset_m, body.hand_points.side)),
         ),  # fmt: skip
         "object_scene": tg.object_scene_inputs(motion, candidates, scene),
     }

@@ -201,9 +201,18 @@ class StageVariables:
         coeff[..., :2] = (lower[:2] + v[..., :1] * self.split) * scale[:2]
         coeff[..., 2:] = (lower[2:] + v[..., 1:]) * scale[2:]
         if kinetic_scales_with_normal(cfg.contact_law):
-            k = self.base_k + self.normal_unit * v[..., 0]
-            coeff[..., 3] /= np.sqrt(k**2 + cfg.contact_law.eps**2)
+            coeff[..., 3] /= np.sqrt(self.normal_scalar(v) ** 2 + cfg.contact_law.eps**2)
         return coeff
+
+    def normal_scalar(self, v: np.ndarray) -> np.ndarray:
+        """(T, C) N, the law's normal scalar ``k`` at ``v`` (T, C, 3)."""
+        return self.base_k + self.normal_unit * v[..., 0]
+
+    @property
+    def pushing_base_k(self) -> np.ndarray:
+        """(T, C) N, ``k`` at the lower bounds with a pull counted as 0: just beyond ``d0``
+        κ, δ > 0 make ~1e-4 N of pull, which no row may ask another variable to cover."""
+        return np.maximum(self.base_k, 0.0)
 
     def forces(self, v: np.ndarray) -> np.ndarray:
         """(T, C, 3) N, the forces at ``v`` (T, C, 3)."""
@@ -298,10 +307,10 @@ def _mu_limits(data: ProblemData, cfg: Config) -> np.ndarray:
 def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config, mu_limit: np.ndarray):
     """Rows (T, C, 3C) and their lower bounds (T, C), one per point: ``k ≥ m / μ_limit``
     (InterPhys) or ``k ≥ 0`` (PhysPT) in the variables ``v``; −inf where neither the normal
-    nor the kinetic variable is free. As in :func:`_cone_rows`, ``k`` at the lower bounds
-    counts as ≥ 0: just beyond ``d0`` it is ~1e-4 N of pull, and a point whose normal variable
-    is not free then could not meet its row (DAQP, qpOASES and OSQP all failed on such a
-    frame of the box lift with 1.5 mm jitter, simulator seed 2)."""
+    nor the kinetic variable is free. ``k`` at the lower bounds counts as ≥ 0
+    (:attr:`StageVariables.pushing_base_k`): otherwise a point just beyond ``d0`` whose
+    normal variable is not free could not meet its row (DAQP, qpOASES and OSQP all failed on
+    such a frame of the box lift with 1.5 mm jitter, simulator seed 2)."""
     T, C = var.base_k.shape
     rows = np.zeros((T, C, C, 3))
     index = np.arange(C)
@@ -311,7 +320,7 @@ def _law_rows(var: StageVariables, active: np.ndarray, cfg: Config, mu_limit: np
             inverse = np.where(mu_limit > 0, 1.0 / mu_limit, 0.0)
         rows[:, index, index, 2] = -coefficient_scales(cfg)[3] * inverse
     has_row = active[..., (0, 2)].any(axis=2)
-    return rows.reshape(T, C, 3 * C), np.where(has_row, -np.maximum(var.base_k, 0.0), -np.inf)
+    return rows.reshape(T, C, 3 * C), np.where(has_row, -var.pushing_base_k, -np.inf)
 
 
 def _cone_rows(var: StageVariables, forms, points: np.ndarray, mu, cfg: Config, active):
@@ -327,7 +336,7 @@ def _cone_rows(var: StageVariables, forms, points: np.ndarray, mu, cfg: Config, 
     rows[:, index, points, 0] = mu * gate * var.normal_unit[:, points]
     rows[:, index, points, 1] = -np.linalg.norm(var.columns[:, points][..., 1], axis=2)
     rows[:, index, points, 2] = -gate * coefficient_scales(cfg)[3]
-    lower = -mu * gate * np.maximum(var.base_k[:, points], 0.0)
+    lower = -mu * gate * var.pushing_base_k[:, points]
     has_friction = active[:, points, 1:].any(axis=2)
     return rows.reshape(T, len(points), 3 * C), np.where(has_friction, lower, -np.inf)
 
@@ -487,12 +496,11 @@ def solve_forces(
     V = V[:, : 3 * C]
     failed = np.flatnonzero(~ok).tolist()
     V = V.reshape(T, C, 3)
+    k_push = np.maximum(var.normal_scalar(V), 0.0)  # N, the solved normal scalars
     if sliding is not None:
-        k = var.base_k + var.normal_unit * V[..., 0]
-        V[..., 2] = np.where(sliding, kinetic_per_k * np.maximum(k, 0.0), V[..., 2])
+        V[..., 2] = np.where(sliding, kinetic_per_k * k_push, V[..., 2])
     if kinetic_scales_with_normal(cfg.contact_law):  # μ ≤ its limit exactly
-        k = var.base_k + var.normal_unit * V[..., 0]
-        limit = mu_limit * np.maximum(k, 0.0) / coefficient_scales(cfg)[3]
+        limit = mu_limit * k_push / coefficient_scales(cfg)[3]
         V[..., 2] = np.clip(V[..., 2], 0.0, limit)
     # a point that makes (next to) no force takes the canonical coefficients: the lower bounds
     V[np.linalg.norm(var.forces(V), axis=2) < ACTIVE_FORCE_N] = 0.0

@@ -40,7 +40,7 @@ import torch
 from torch import nn
 
 from forcelabel.config import Config
-from forcelabel.contact_geometry import surface_moved_out
+from forcelabel.contact_geometry import point_gaps_m, surface_moved_out
 from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE
 from forcelabel.torch_dyn.body import TorchBody
 from forcelabel.torch_dyn.contact import ContactForces
@@ -172,8 +172,8 @@ class DynamicLoss(nn.Module):
             self.object_surface = MovingSurface.from_mesh((obj.verts_m, obj.faces), grid_spacing_m)
             self.object_scale = float(obj_body.scale)
             self.register_buffer("object_com_O_m", torch.as_tensor(obj_body.com_O_m))
-        gaps = [(hand_offset_m or {}).get(side, 0.0) for side in body.hand_points.side]
-        self.register_buffer("hand_gap_m", torch.as_tensor(np.asarray(gaps, float)))
+        gaps = point_gaps_m(hand_offset_m, body.hand_points.side)
+        self.register_buffer("hand_gap_m", torch.as_tensor(gaps))
 
     @property
     def num_scene_points(self) -> int:
