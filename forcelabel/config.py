@@ -515,8 +515,15 @@ class SolverConfig:
         that coupling sizes IPOPT's factorisation. κ only: docs/decisions.md#smoothed-coefficients.
     w_prior : weight of the coefficients' distance from their priors (coefficients / priors).
         In ``force_first`` it is also the law's own distance dependence: a point near the end
-        of the gate needs a stiffer spring for the same force, so it is loaded last. For the
-        NLP the residual weights must dominate it (docs/decisions.md#prior-weight).
+        of the gate needs a stiffer spring for the same force, so it is loaded last (down to
+        ``touch_tolerance_m``). For the NLP the residual weights must dominate it
+        (docs/decisions.md#prior-weight).
+    touch_tolerance_m : m, ``force_first``: how close to a surface (or how far in) a point
+        counts as touching it for the prior, which spreads the load of such points evenly
+        instead of in proportion to their compression. Below a capture's accuracy a point's
+        depth is noise: a symmetric sitting with one thigh 0.9 mm in the seat and the other
+        1.1 mm above it loaded them 16 and 6.5 % BW. 2 mm (the table's strongest jitter is
+        1.5 mm): docs/decisions.md#touch-tolerance. Must be below ``[contact_law] d0_m``.
     kappa_prior, delta_prior, rho_prior, mu_prior : prior (and scaling) of each coefficient.
     prior_target : where the prior term pulls each coefficient ``(κ, δ, ρ, μ)``, as a multiple
         of its prior (the priors stay the variables' scales); NLP only (``force_first``
@@ -563,6 +570,7 @@ class SolverConfig:
     w_smooth: float = 1e-3
     smooth_coefficients: tuple = ("kappa",)
     w_prior: float = 1e-5
+    touch_tolerance_m: float = 0.002
     kappa_prior: float = 2.0e4
     delta_prior: float = 2.0e2
     rho_prior: float = 1.0e3
@@ -589,6 +597,10 @@ class SolverConfig:
         if not float(self.w_hand_force) >= 0:
             raise ValueError(
                 f"config [solver]: w_hand_force must be >= 0, got {self.w_hand_force!r}"
+            )
+        if not float(self.touch_tolerance_m) >= 0:
+            raise ValueError(
+                f"config [solver]: touch_tolerance_m must be >= 0, got {self.touch_tolerance_m!r}"
             )
         if not float(self.hand_object_mu) >= 0:
             raise ValueError(
@@ -676,6 +688,12 @@ class Config:
                         f"config [{name}]: {f.name} must be a number, string, boolean or an "
                         f"array of them, got {value!r}"
                     ) from None
+        if not self.solver.touch_tolerance_m < self.contact_law.d0_m:
+            raise ValueError(
+                f"config [solver]: touch_tolerance_m ({self.solver.touch_tolerance_m:g} m) must "
+                f"be below [contact_law] d0_m ({self.contact_law.d0_m:g} m): points beyond the "
+                "surface by more than the buffer make no force"
+            )
 
     def to_dict(self) -> dict:
         """Plain JSON-ready values of every section (option tables as plain dicts)."""

@@ -154,6 +154,12 @@ def _gates(ops, cfg: ContactLawConfig, d):
     return distance_gate * _sigmoid(ops, cfg.beta_per_m * (d + cfg.d1_m)), distance_gate
 
 
+def distance_gate(cfg: ContactLawConfig, d_m) -> np.ndarray:
+    """The law's distance gate ``h(−α (d − d0))`` (dimensionless) at gate distances ``d_m``
+    (m, NumPy)."""
+    return _gates(np, cfg, np.asarray(d_m, dtype=np.float64))[1]
+
+
 def _interphys(ops, cfg: ContactLawConfig, gated: bool, p_rel, n, v_rel, s):
     """The InterPhys law's linear form at fixed geometry (see :func:`law_linear_form`)."""
     d = _gate_distance(ops, cfg, p_rel, n)

@@ -13,10 +13,10 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "777b226929fb1c424d932f752a3c815fa879593ef0e1e135e6f012c6f6e7fe82"
+DEFAULT_DIGEST = "f3d84fcb5ce4fcf4e830bef21e9dccf7f7d967e1609364bc9cf3a6205f209341"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
-changed by issue #8's ``hand_calibration_m`` and ``w_hand_force`` 3 (defaults that change
-labels)."""
+changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3 and ``touch_tolerance_m``
+(defaults that change labels)."""
 
 
 def test_toml_round_trip_and_defaults(tmp_path):
@@ -139,6 +139,8 @@ def test_every_config_class_lives_in_config_and_imports_no_circle():
         ("[solver.qp_options]\nx = {y = 1979-05-27}\n", r"\[solver.qp_options.x.y\]"),
         ("[solver]\nw_root_force = [1.0]\n", r"\[solver\]: w_root_force must be a number"),
         ("[contact_law]\nd0_m = {a = 1}\n", "d0_m"),
+        ("[solver]\ntouch_tolerance_m = 0.005\n", "must be below .contact_law. d0_m"),
+        ("[solver]\ntouch_tolerance_m = -0.001\n", "touch_tolerance_m must be >= 0"),
     ],
 )
 def test_bad_config_is_a_clear_error(tmp_path, text, word):

@@ -73,6 +73,28 @@ def test_two_feet_share_the_load_by_their_centre_of_pressure():
     np.testing.assert_allclose(result.forces_N[:, :, :2], 0.0, atol=1e-3 * W)
 
 
+def test_points_closer_than_the_touch_tolerance_share_the_load_evenly():
+    """Three points in a row under the pelvis and a root that needs only m g: statics make the
+    outer two carry the same and leave the middle one free, for the prior to settle. The
+    middle 0.9 mm into the surface and the outer two 1.1 mm above it (closer than the 2 mm
+    tolerance, where a capture's depth is noise) carry m g / 3 each. Counted by compression
+    (tolerance 0) the deeper middle carries more; 3 mm above the surface (beyond the
+    tolerance) it carries less."""
+    levers = [(-0.1, 0.0, -0.5), (0.0, 0.0, -0.5), (0.1, 0.0, -0.5)]
+
+    def middle_share(middle_m, tolerance_m=SolverConfig().touch_tolerance_m):
+        data = _standing(levers, [0.0011, middle_m, 0.0011], np.r_[0.0, 0.0, 0.0, 0.0, 0.0, W])
+        cfg = Config(solver=SolverConfig(touch_tolerance_m=tolerance_m))
+        result = solve_forces(data, cfg)
+        assert result.converged
+        np.testing.assert_allclose(result.forces_N[:, :, 2].sum(axis=1), W, rtol=1e-4)
+        return result.forces_N[:, 1, 2].max() / W
+
+    np.testing.assert_allclose(middle_share(-0.0009), 1 / 3, rtol=1e-3)
+    assert middle_share(-0.0009, tolerance_m=0.0) > 0.4  # 0.48: compressions 5 mm : 3.9 mm
+    assert middle_share(0.003) < 0.25  # 0.15: 2 mm of compression against 3 mm
+
+
 def test_a_foot_landing_fast_is_unloaded_until_it_reaches_the_buffer():
     """The frame before landing: one sole on the ground, the other 6.5 mm up (beyond d0 =
     5 mm) and approaching at 0.2 m/s, and a root that needs the moment of 0.1 m g under the
@@ -475,6 +497,7 @@ def test_a_point_just_beyond_the_buffer_keeps_a_feasible_law_row():
     var = StageVariables(
         columns=np.zeros((1, 2, 3, 3)), base_force=zeros, normal_unit=np.array([[0.0, 30.0]]),
         base_k=np.array([[-4e-5, 2.0]]), split=np.zeros((1, 2, 2)), upper=zeros,
+        prior_weight=np.ones((1, 2, 3)),
     )  # fmt: skip
     active = np.array([[[False, False, True], [True, False, True]]])
     rows, lower = _law_rows(var, active, Config(), np.full((1, 2), 2.0))

@@ -18,7 +18,9 @@ with the residuals of :meth:`forcelabel.solve.problem.ProblemData.residual_maps`
 weights of :class:`forcelabel.config.SolverConfig` (the NLP's). Minimum joint effort settles
 what the root and object equations leave free (a squeeze between the hands, the split between
 the feet); the prior is the law's own distance dependence (a point near the end of the gate
-needs a stiffer spring for the same force, so it is loaded last). The coefficients then follow
+needs a stiffer spring for the same force, so it is loaded last), down to the touch tolerance:
+points closer to the surface than it cost alike (:attr:`StageVariables.prior_weight`, the
+weights of ``‖v‖²``). The coefficients then follow
 from ``v`` exactly (``μ = m / ‖k‖``), and the law evaluated at them
 (:func:`forcelabel.contact_law.evaluate`) gives back the QP's forces.
 
@@ -46,7 +48,7 @@ import numpy as np
 
 from forcelabel.config import Config, Options
 from forcelabel.contact_geometry import slide_ramp, slide_velocity, tangential
-from forcelabel.contact_law import kinetic_scales_with_normal
+from forcelabel.contact_law import distance_gate, kinetic_scales_with_normal
 from forcelabel.layout import GEO_NORMAL, GEO_V_REL, TAU_JOINTS, TAU_ROOT
 from forcelabel.solve.problem import ProblemData
 from forcelabel.solve.result import SolveResult
@@ -133,6 +135,35 @@ def _weighted_rows(data: ProblemData, cfg: Config, joint_torque_reference=None):
     return np.concatenate(maps, axis=2), np.concatenate(targets, axis=1)
 
 
+def normal_reach(spring_row: np.ndarray, cfg: Config) -> np.ndarray:
+    """(..., 2) ``(κ_prior a⁺, δ_prior b⁺)``: the normal scalar ``k`` (N) at the priors of the
+    law's spring row ``(a, b)`` (..., 2; m, m/s), the damper only where the spring is
+    compressed (``a > 0``; docs/decisions.md#damper-reach). Its norm is the unit ``e`` of
+    :class:`StageVariables`."""
+    reach = np.maximum(spring_row, 0.0) * coefficient_scales(cfg)[:2]
+    reach[..., 1] *= spring_row[..., 0] > 0.0
+    return reach
+
+
+def touch_prior_weight(
+    spring_row: np.ndarray, distance_gates: np.ndarray, cfg: Config
+) -> np.ndarray:
+    """(...) the prior's weight on a point's normal variable ``y``, from its spring row
+    (..., 2) and distance gate (...; the law's ``h(−α (d − d0))``): 1, or at a point closer to
+    the surface than ``[solver] touch_tolerance_m`` ``(g e / (ḡ ē))²``, ``ḡ``, ``ē`` its
+    gate and unit had it been that close (:attr:`StageVariables.prior_weight`)."""
+    law, tolerance = cfg.contact_law, cfg.solver.touch_tolerance_m
+    reach = normal_reach(spring_row, cfg)
+    capped = reach.copy()
+    capped[..., 0] = np.minimum(reach[..., 0], (law.d0_m - tolerance) * coefficient_scales(cfg)[0])
+    close = law.d0_m - spring_row[..., 0] < tolerance  # the gate distance d = d0 − a
+    gate_ratio = np.where(
+        close, distance_gate(law, tolerance) / np.maximum(distance_gates, 1e-300), 1.0
+    )
+    unit, unit_capped = np.linalg.norm(reach, axis=-1), np.linalg.norm(capped, axis=-1) * gate_ratio
+    return np.divide(unit, unit_capped, out=np.ones_like(unit), where=unit_capped > 0) ** 2
+
+
 @dataclass(frozen=True)
 class StageVariables:
     """The QP's variables per point, ``v = (y, ρ', m')`` above the coefficients' lower bounds.
@@ -154,6 +185,13 @@ class StageVariables:
     normal_unit : (T, C) ``e``, N of ``k`` per unit of ``y``. base_k : (T, C) N.
     split : (T, C, 2) ``(κ / κ_prior, δ / δ_prior)`` per unit of ``y``.
     upper : (T, C, 3) upper bounds of ``v``.
+    prior_weight : (T, C, 3) the prior term's weight on each variable (× ``w_prior``): 1,
+        except ``y`` at a point closer to the surface than ``[solver] touch_tolerance_m``
+        (or in it): ``(g e / (ḡ ē))²``, ``g`` its distance gate, and ``ḡ``, ``ē`` the gate
+        and unit it would have at that distance (the spring's compression capped at ``d0 −
+        touch_tolerance_m``). Every point that close costs the same per N² of normal force,
+        so the prior spreads their load evenly instead of by how far each is in: below a
+        capture's accuracy that depth is noise (docs/decisions.md#touch-tolerance).
     """
 
     columns: np.ndarray
@@ -162,15 +200,17 @@ class StageVariables:
     base_k: np.ndarray
     split: np.ndarray
     upper: np.ndarray
+    prior_weight: np.ndarray
 
     @classmethod
     def build(cls, forms, cfg: Config) -> StageVariables:
         scale = coefficient_scales(cfg)
         lower, upper = _bounds(cfg)
         base = lower * scale
-        reach = np.maximum(forms.spring_row, 0.0) * scale[:2]  # (T, C, 2): κ_prior a⁺, δ_prior b⁺
-        reach[..., 1] *= forms.spring_row[..., 0] > 0.0  # the damper only where compressed
+        reach = normal_reach(forms.spring_row, cfg)
         unit = np.linalg.norm(reach, axis=2)
+        weight = np.ones(unit.shape + (3,))
+        weight[..., 0] = touch_prior_weight(forms.spring_row, forms.distance_gate, cfg)
         split = np.divide(
             reach, unit[..., None], out=np.zeros_like(reach), where=unit[..., None] > 0
         )
@@ -190,6 +230,7 @@ class StageVariables:
             np.einsum("tci,i->tc", forms.spring_row, base[:2]),
             split,
             bounds,
+            weight,
         )
 
     def coefficients(self, v: np.ndarray, cfg: Config) -> np.ndarray:
@@ -475,7 +516,8 @@ def solve_forces(
     )
     lbx = np.where(is_pad, -np.inf, 0.0)
     ubx = np.where(is_pad, np.inf, np.take_along_axis(np.c_[upper, np.zeros(T)], cols, 1))
-    prior = np.where(is_pad, 0.5, s.w_prior)  # the padding's H = 1
+    weight = np.take_along_axis(np.c_[var.prior_weight.reshape(T, 3 * C), np.ones(T)], cols, 1)
+    prior = np.where(is_pad, 0.5, s.w_prior * weight)  # the padding's H = 1
     qp = _BatchQP(width, rows.shape[1], cfg)
     V_free, ok = np.zeros((T, width)), np.zeros(T, dtype=bool)
     for start in range(0, T, FRAMES_PER_CALL):
@@ -489,7 +531,7 @@ def solve_forces(
         f = retry[start : start + FRAMES_PER_CALL]
         V_free[f], ok[f] = qp.solve(
             R_free[f], targets[f], rows_free[f], lower[f], upper_rows[f], lbx[f], ubx[f],
-            np.where(is_pad[f], 0.5, RETRY_PRIOR_FACTOR * s.w_prior),
+            np.where(is_pad[f], 0.5, RETRY_PRIOR_FACTOR * prior[f]),
         )  # fmt: skip
     V = np.zeros((T, 3 * C + 1))
     np.put_along_axis(V, cols, np.where(is_pad, 0.0, V_free), axis=1)

@@ -5,7 +5,9 @@ residuals, all of ``τ`` as variables, the contact law substituted per point, co
 embedded, IPOPT. It has no windows, no lifted residuals and no derivative structure, so it
 does not scale (about 1 frame/s); ``make bench`` measures against it, and the tests use it as
 an oracle on a few frames. Weights, priors and bounds are the configuration's
-(:class:`forcelabel.config.SolverConfig`); the joint rows get ``w_joint_torque``.
+(:class:`forcelabel.config.SolverConfig`); the joint rows get ``w_joint_torque``, and the
+prior on κ and δ of a point closer to the surface than the touch tolerance the force stage's
+weight (:func:`forcelabel.solve.force_stage.touch_prior_weight`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from forcelabel.config import Config
-from forcelabel.contact_law import contact_force_function
+from forcelabel.contact_law import contact_force_function, linear_form_function
 from forcelabel.layout import (
     TAU_JOINTS,
     TAU_ROOT,
@@ -27,6 +29,7 @@ from forcelabel.layout import (
     WRENCH_FORCE,
     WRENCH_TORQUE,
 )
+from forcelabel.solve.force_stage import touch_prior_weight
 
 
 @dataclass
@@ -73,16 +76,16 @@ def straightforward_solve(
             opti.subject_to(opti.bounded(np.tile(lower[:, None], len(inputs.names)), coeff,
                                          np.tile(upper[:, None], len(inputs.names))))  # fmt: skip
             opti.set_initial(coeff, np.tile(np.maximum(lower, 1e-3)[:, None], len(inputs.names)))
-            cost = cost + s.w_prior * ca.sumsqr(coeff)
             frame = []
             for c in range(len(inputs.names)):
-                f, _ = law(
-                    coeff[:, c] * prior,
-                    inputs.p_rel_m[t, c],
-                    inputs.normal[t, c],
-                    inputs.v_rel_mps[t, c],
-                    inputs.friction_source[t, c],
+                geometry = (inputs.p_rel_m[t, c], inputs.normal[t, c], inputs.v_rel_mps[t, c],
+                            inputs.friction_source[t, c])  # fmt: skip
+                form = linear_form_function(cfg.contact_law, inputs.group)(*geometry)
+                touch = touch_prior_weight(np.asarray(form[1]).ravel(), float(form[4]), cfg)
+                cost = cost + s.w_prior * (
+                    touch * ca.sumsqr(coeff[:2, c]) + ca.sumsqr(coeff[2:, c])
                 )
+                f, _ = law(coeff[:, c] * prior, *geometry)
                 frame.append(f)
                 if inputs.jacobian is not None:  # on the human
                     residual = residual - ca.mtimes(inputs.jacobian[t, c].T, f)
