@@ -234,14 +234,14 @@ def surface_moved_out(inputs, gap_m):
     )
 
 
-def sliding_push_N(
-    object_force_W: np.ndarray, object_scene: ContactInputs, mu: float, law: ContactLawConfig
-) -> np.ndarray:
-    """``(push (T, 3) N world, slides (T,) bool)``: the force the human applies to an object
+def sliding_push_N(object_force_W, object_scene, mu: float, law: ContactLawConfig):
+    """``(push (..., 3) N world, slides (...) bool)``: the force the human applies to an object
     that slides on the static scene with the known Coulomb friction ``mu`` (0 in frames where
-    it does not slide), and the frames where it slides.
+    it does not slide), and the frames where it slides. Written once for NumPy arrays and
+    torch tensors alike (``object_scene`` a :class:`ContactInputs` or its torch twin,
+    :class:`forcelabel.torch_dyn.geometry.ContactInputs`; leading shape ``(..., C)``).
 
-    ``object_force_W`` (T, 3) N is the total force the object's motion needs,
+    ``object_force_W`` (..., 3) N is the total force the object's motion needs,
     ``m (a − g)``. Where the object slides as a whole (the mean tangential velocity of its
     points within ``d0`` of the scene faster than ``law.object_scene_slide_mps``: a corner
     that moves only because capture noise turns the object does not count), the scene gives
@@ -258,39 +258,44 @@ def sliding_push_N(
     """
     normal = object_scene.normal
     touching = object_scene.signed_distance_m <= law.d0_m
-    mean_n = (normal * touching[..., None]).sum(axis=1)
-    mean_n /= np.maximum(np.linalg.norm(mean_n, axis=1, keepdims=True), 1e-12)
+    mean_n = (normal * touching[..., None]).sum(-2)
+    mean_n = mean_n / _length(mean_n).clip(1e-12)[..., None]
     mean_v = slide_velocity(object_scene.v_rel_mps, normal, touching)
-    speed = np.linalg.norm(mean_v, axis=1)
-    slides = speed > law.object_scene_slide_mps
-    direction = mean_v / np.maximum(speed, 1e-12)[:, None]
-    N = np.maximum(np.einsum("ti,ti->t", object_force_W, mean_n), 0.0)
-    scene = N[:, None] * (mean_n - mu * direction)
-    ramp = slide_ramp(speed, law.object_scene_slide_mps)
-    return np.where(slides[:, None], ramp[:, None] * (object_force_W - scene), 0.0), slides
+    speed = _length(mean_v)
+    direction = mean_v / speed.clip(1e-12)[..., None]
+    N = (object_force_W * mean_n).sum(-1).clip(0.0)
+    scene = N[..., None] * (mean_n - mu * direction)
+    ramp = slide_ramp(speed, law.object_scene_slide_mps)  # 0 where it does not slide
+    return ramp[..., None] * (object_force_W - scene), speed > law.object_scene_slide_mps
 
 
-def tangential(v: np.ndarray, normal: np.ndarray) -> np.ndarray:
+def _length(v):
+    """(...) the Euclidean length of ``v`` (..., 3), NumPy or torch; its square root is
+    kept off 0 by 1e-24 (1e-12 in ``v``'s unit) so that a torch gradient at rest is finite."""
+    return ((v * v).sum(-1) + 1e-24) ** 0.5
+
+
+def tangential(v, normal):
     """(..., 3) the part of ``v`` (..., 3) along the surface: its ``normal`` (..., 3, unit)
-    component removed (same units as ``v``)."""
-    return v - np.sum(v * normal, axis=-1, keepdims=True) * normal
+    component removed (same units as ``v``; NumPy or torch)."""
+    return v - (v * normal).sum(-1)[..., None] * normal
 
 
-def slide_velocity(v_rel_mps: np.ndarray, normal: np.ndarray, touching: np.ndarray) -> np.ndarray:
-    """(T, 3) m/s, world: how an object slides as a whole, the mean over its ``touching``
-    (T, C) points of their velocities ``v_rel_mps`` (T, C, 3) along the surface (``normal``
-    (T, C, 3) removed); 0 in frames where none touches."""
+def slide_velocity(v_rel_mps, normal, touching):
+    """(..., 3) m/s, world: how an object slides as a whole, the mean over its ``touching``
+    (..., C) points of their velocities ``v_rel_mps`` (..., C, 3) along the surface
+    (``normal`` (..., C, 3) removed); 0 in frames where none touches (NumPy or torch)."""
     v_tangent = tangential(v_rel_mps, normal)
-    count = np.maximum(touching.sum(axis=1), 1)[:, None]
-    return (v_tangent * touching[..., None]).sum(axis=1) / count
+    count = touching.sum(-1).clip(1)[..., None]
+    return (v_tangent * touching[..., None]).sum(-2) / count
 
 
-def slide_ramp(speed_mps: np.ndarray, threshold_mps: float) -> np.ndarray:
+def slide_ramp(speed_mps, threshold_mps: float):
     """How much of a sliding object's push counts, 0..1: 0 up to ``threshold_mps``, 1 from
-    twice it, linear between (m/s in, dimensionless out).
+    twice it, linear between (m/s in, dimensionless out; NumPy or torch).
 
     >>> slide_ramp(np.array([0.005, 0.015, 0.03]), 0.01).tolist()
     [0.0, 0.5, 1.0]
     """
-    return np.clip(np.asarray(speed_mps) / threshold_mps - 1.0, 0.0, 1.0)
+    return (speed_mps / threshold_mps - 1.0).clip(0.0, 1.0)
 

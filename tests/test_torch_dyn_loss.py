@@ -103,6 +103,46 @@ def test_the_hand_forces_of_a_box_under_the_palm(cases):
     np.testing.assert_allclose(out.residual[0].numpy(), reference.residual, atol=RELATIVE * W)
 
 
+def test_a_box_sliding_with_a_known_friction_turns_the_feet_s_friction(cases):
+    """A 10 kg box sliding along the floor at 5 cm/s beside a standing person, with the
+    floor's friction given (``obj_scene_friction`` 0.3): the push it needs turns the feet's
+    static friction in the labeller (:func:`forcelabel.contact_geometry.sliding_push_N`), and
+    the torch residual, the object's motion, its floor points and that push included, is the
+    NumPy one. Without the friction the residual differs (the push matters here)."""
+    from forcelabel.sequence import validate_sequence
+    from tests.helpers import box_mesh
+
+    seq, Q, lab = _inputs(cases["sub1_none_001"])
+    T, half = len(Q), 0.15
+    t = np.arange(T) / seq.fps_hz
+    verts, faces = box_mesh(half)
+    box = dict(
+        obj_verts=verts, obj_faces=faces, obj_rot=np.tile(np.eye(3), (T, 1, 1)),
+        obj_trans=np.c_[0.6 + 0.05 * t, np.zeros(T), np.full(T, half)],
+        obj_scale=np.ones(T), obj_mass=np.array(10.0),
+    )  # fmt: skip
+    motion = {
+        "fps": np.array(seq.fps_hz), "root_pos": seq.root_pos_m, "root_orient": seq.root_orient,
+        "pose_body": seq.pose_body, "rest_offsets": seq.rest_offsets_m,
+        "body_mass": np.array(seq.body_mass_kg),
+    }  # fmt: skip
+    A = lab["A"].copy()
+    A[..., 2] = 500.0  # static friction at every scene point (ρ, N/m)
+    B = np.zeros((T, 12, 4))
+    offset = _offset(cases["sub1_none_001"])
+    residuals = {}
+    for mu in (0.3, None):
+        extra = {} if mu is None else {"obj_scene_friction": np.array(mu)}
+        template = validate_sequence(motion | box | extra, "box_sliding")
+        reference = dynamic_residual(template, Q, lab["tau"], A, B)
+        loss = DynamicLoss(template, T, ground_offset_m=offset)
+        out = loss(_t(Q), _t(lab["tau"]), _t(A), _t(B), _t(box["obj_rot"]), _t(box["obj_trans"]))
+        W = reference.weight_N
+        np.testing.assert_allclose(out.residual[0].numpy(), reference.residual, atol=RELATIVE * W)
+        residuals[mu] = reference.residual
+    assert np.abs(residuals[0.3] - residuals[None]).max() > 1e-3 * W
+
+
 def test_gradients(cases):
     """``gradcheck`` of the residual's L1 and mean square with respect to Q, τ and A on a
     12-frame window (float64, fast mode: random directions against finite differences)."""

@@ -22,17 +22,18 @@ geometry code) and the contact law (:mod:`forcelabel.torch_dyn.law`, the one def
 :mod:`forcelabel.contact_law` over the torch namespace). :func:`forcelabel.dyn_loss.
 dynamic_residual` is the NumPy reference it is tested against.
 
-Three things the labeller decides from a whole sequence are given here instead: the ground
-calibration (``ground_offset_m``, a label store's ``meta["ground_offset_m"]``), the hand
-calibration (``hand_offset_m``, ``meta["hand_offset_m"]``) and, with a
-known object–scene friction, the push reaction that turns the feet's friction
-(:func:`forcelabel.contact_geometry.sliding_push_N`): it is not added, so templates with
-``obj_scene_friction`` differ from the labeller in the feet's static-friction direction
-while the box slides.
+Two things the labeller decides from a whole sequence are given here instead: the ground
+calibration (``ground_offset_m``, a label store's ``meta["ground_offset_m"]``) and the hand
+calibration (``hand_offset_m``, ``meta["hand_offset_m"]``). With a known object–scene
+friction (the template's ``obj_scene_friction``, else ``[contact_law] object_scene_mu``) the
+push that a sliding object needs turns the feet's and the hands' static friction as in the
+labeller (:func:`forcelabel.contact_geometry.sliding_push_N`, the same function on tensors),
+from the object's motion in the batch.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import numpy as np
@@ -40,7 +41,7 @@ import torch
 from torch import nn
 
 from forcelabel.config import Config
-from forcelabel.contact_geometry import point_gaps_m, surface_moved_out
+from forcelabel.contact_geometry import point_gaps_m, sliding_push_N, surface_moved_out
 from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE
 from forcelabel.torch_dyn.body import TorchBody
 from forcelabel.torch_dyn.contact import ContactForces
@@ -50,6 +51,7 @@ from forcelabel.torch_dyn.geometry import (
     RigidMotion,
     StaticScene,
     hand_contact_inputs,
+    object_scene_inputs,
     scene_contact_inputs,
 )
 
@@ -147,7 +149,8 @@ class DynamicLoss(nn.Module):
     ):
         super().__init__()
         from forcelabel.body import build_body
-        from forcelabel.object_model import build_object
+        from forcelabel.labeling import object_scene_friction
+        from forcelabel.object_model import build_object, object_candidate_points
 
         body = build_body(template, body_model_file=body_model_file)
         self.cfg = cfg
@@ -166,12 +169,20 @@ class DynamicLoss(nn.Module):
             actuated[ROOT_TORQUE] = actuated[ROOT_FORCE] = 0.0
         self.register_buffer("actuated", torch.as_tensor(actuated))
         self.object_surface = None
+        self.object_scene_mu = None  # a known object–scene friction (the push's reaction)
         if template.obj is not None:
             obj = template.obj
             obj_body = build_object(obj, template.gravity_mps2, template.source)
             self.object_surface = MovingSurface.from_mesh((obj.verts_m, obj.faces), grid_spacing_m)
             self.object_scale = float(obj_body.scale)
+            self.object_mass_kg = float(obj_body.mass_kg)
+            self.body_mass_kg = float(body.total_mass_kg)
             self.register_buffer("object_com_O_m", torch.as_tensor(obj_body.com_O_m))
+            mu, _ = object_scene_friction(template, cfg)
+            if mu is not None and cfg.contact_law.scene_friction_source == "required_force":
+                self.object_scene_mu = float(mu)
+                candidates = object_candidate_points(obj_body, obj.verts_m, obj.faces)
+                self.register_buffer("object_points_O_m", torch.as_tensor(candidates))
         gaps = point_gaps_m(hand_offset_m, body.hand_points.side)
         self.register_buffer("hand_gap_m", torch.as_tensor(gaps))
 
@@ -235,21 +246,32 @@ class DynamicLoss(nn.Module):
         body = self.body
         p, p_dot, p_ddot = body.point_motion(motion, body.scene_point_joint,
                                              body.scene_point_offset_m)  # fmt: skip
-        scene_in = scene_contact_inputs(
-            self.scene, p, p_dot, p_ddot, body.acom_minus_gravity(motion),
-            self.cfg.contact_law.scene_friction_source,
-        )  # fmt: skip
+        body_source = body.acom_minus_gravity(motion)  # m/s², the feet's friction source
         hand_in = None
         if self.object_surface is not None:
             if B is None or obj_rot is None or obj_trans_m is None:
                 raise ValueError("the template has an object: B, obj_rot and obj_trans_m needed")
             obj_motion, a_com = self.object_motion(obj_rot, obj_trans_m)
+            gravity = self.gravity_W.to(a_com.dtype)
             h, h_dot, _ = body.point_motion(motion, body.hand_point_joint, body.hand_point_offset_m)
-            hand_in = hand_contact_inputs(
-                self.object_surface, obj_motion, h, h_dot, a_com, self.gravity_W.to(h.dtype)
-            )
+            hand_in = hand_contact_inputs(self.object_surface, obj_motion, h, h_dot, a_com, gravity)
             if bool(self.hand_gap_m.any()):
                 hand_in = surface_moved_out(hand_in, self.hand_gap_m.to(h.dtype))
+            if self.object_scene_mu is not None:  # a sliding object's push turns the friction
+                points = self.object_points_O_m.to(a_com.dtype)
+                push, slides = sliding_push_N(
+                    self.object_mass_kg * (a_com - gravity),
+                    object_scene_inputs(obj_motion, points, self.scene),
+                    self.object_scene_mu, self.cfg.contact_law,
+                )  # fmt: skip
+                body_source = body_source + push / self.body_mass_kg
+                on_hand = torch.where(slides[..., None, None],
+                                      -push.unsqueeze(-2) / self.object_mass_kg,
+                                      hand_in.friction_source)  # fmt: skip
+                hand_in = dataclasses.replace(hand_in, friction_source=on_hand)
+        scene_in = scene_contact_inputs(
+            self.scene, p, p_dot, p_ddot, body_source, self.cfg.contact_law.scene_friction_source
+        )
         lambda_s, lambda_o = self.contacts(scene_in, A, hand_in, B if hand_in is not None else None)
         generalized = body.generalized_force(motion, body.scene_point_joint,
                                              body.scene_point_offset_m, lambda_s)  # fmt: skip
