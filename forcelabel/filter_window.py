@@ -98,8 +98,10 @@ def _centred_value_gain(span_frames: float, order: int, freq_hz: float, fps_hz: 
     return float(weights[0] @ np.cos(2 * np.pi * freq_hz * times))
 
 
+@lru_cache(maxsize=256)
 def _half_gain_hz(span_frames: float, order: int, fps_hz: float) -> float:
-    """The lowest frequency (< Nyquist) at which the centred value gain falls to one half."""
+    """The lowest frequency (< Nyquist) at which the centred value gain falls to one half
+    (cached: about 200 fits, 0.1 s, and every labelled sequence's ``meta`` reports it)."""
     from scipy.optimize import brentq
 
     gain = lambda f: _centred_value_gain(span_frames, order, f, fps_hz) - HALF_GAIN  # noqa: E731
