@@ -341,28 +341,33 @@ def _load_npz(path: Path) -> dict:
 
 
 def scenario_data(
-    name: str, duration_s: float | None, root: Path, sim_seed: int = 0, sim_gains=()
-) -> tuple[dict, dict]:
+    name: str, duration_s: float | None, root: Path, sim_seed: int = 0, sim_gains=(),
+    fps_hz: float | None = None,
+) -> tuple[dict, dict]:  # fmt: skip
     """``(seq, truth)`` arrays of scenario ``name``: read from ``root`` when a simulation of
     the same length (simulator seed: 0 the nominal amplitudes, others vary them by up to
     ±15 %; controller settings ``sim_gains``, ``NAME=VALUE`` texts of
-    :func:`pipelines.simulate.parse_gains`) is there, else simulated (and written there)."""
+    :func:`pipelines.simulate.parse_gains`; recorded at ``fps_hz``, default the simulator's
+    30 fps) is there, else simulated (and written there)."""
     from pipelines import simulate as S
 
     gains = S.parse_gains(sim_gains)
+    fps = float(fps_hz or S.FPS_HZ)
     folder = root / f"{name}_{S.SCENARIO_NAMES.get(name, name)}"
     if sim_seed:
         folder = folder.with_name(f"{folder.name}_seed{sim_seed}")
     for text in sorted(sim_gains):
         folder = folder.with_name(f"{folder.name}_{text.replace('=', '')}")
+    if fps != S.FPS_HZ:
+        folder = folder.with_name(f"{folder.name}_fps{fps:g}")
     length = duration_s if duration_s is not None else S.DEFAULT_DURATION_S[name]
-    frames = int(round(length * S.FPS_HZ)) + 1
+    frames = int(round(length * fps)) + 1
     seq_path, truth_path = folder / "seq.npz", folder / "truth.npz"
     if seq_path.exists() and truth_path.exists():
         seq, truth = _load_npz(seq_path), _load_npz(truth_path)
         if len(truth["time_s"]) == frames and len(seq["root_orient"]) == frames:
             return seq, truth
-    sim = S.simulate(name, duration_s, seed=sim_seed, gains=gains)
+    sim = S.simulate(name, duration_s, seed=sim_seed, fps_hz=fps, gains=gains)
     folder.mkdir(parents=True, exist_ok=True)
     S.write_npz(seq_path, sim["seq"])
     S.write_npz(truth_path, sim["truth"])
@@ -514,6 +519,7 @@ def run(
     draw: int = 0,
     sim_seed: int = 0,
     sim_gains=(),
+    fps_hz: float | None = None,
 ) -> dict:
     """Simulate each scenario once, label it under each perturbation and compare.
 
@@ -521,7 +527,8 @@ def run(
     object). ``jobs`` > 1 runs simulations and cases in that many processes. ``draw`` and
     ``sim_seed`` (0: the table's) give other noise draws and other simulated amplitudes of
     the same cases: targets should hold on them too. ``sim_gains`` (``NAME=VALUE`` texts)
-    simulate another person (:class:`pipelines.simulate.Gains`).
+    simulate another person (:class:`pipelines.simulate.Gains`); ``fps_hz`` records the
+    simulations at another rate (default the simulator's 30 fps).
     """
     from joblib import Parallel, delayed
 
@@ -537,7 +544,9 @@ def run(
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(out_dir or tmp)
         root.mkdir(parents=True, exist_ok=True)
-        sims = map_(scenario_data, [(n, duration_s, root, sim_seed, sim_gains) for n in names])
+        sims = map_(
+            scenario_data, [(n, duration_s, root, sim_seed, sim_gains, fps_hz) for n in names]
+        )
         data = dict(zip(names, sims))
         cases = [
             (n, p)
@@ -664,18 +673,25 @@ def main(argv: list[str] | None = None) -> int:
         "with a controller setting over the defaults (pipelines.simulate.Gains), e.g. "
         "reg_leg_torque=1e-4 (a seated person with relaxed legs); repeatable"
     )  # fmt: skip
+    parser.add_argument(
+        "--fps", type=float, default=None, help="record the simulations at this rate, frames/s "
+        "(600 / K: 30, 40, 50, 60, 75, 100, 120, ...; default 30)"
+    )  # fmt: skip
     args = parser.parse_args(argv)
     try:
         perts = parse_perturbations(args.perturb)
         available_scenarios(args.scenarios)
-        from pipelines.simulate import parse_gains
+        from pipelines.simulate import parse_gains, steps_per_frame
 
         parse_gains(args.sim_gains)
+        if args.fps is not None:
+            steps_per_frame(args.fps)
     except ValueError as exc:
         parser.error(str(exc))
     results = run(
         args.scenarios, args.duration, args.out, perturbations=perts, jobs=args.jobs,
         draw=args.draw, sim_seed=args.sim_seed, sim_gains=tuple(args.sim_gains),
+        fps_hz=args.fps,
     )  # fmt: skip
     print(format_table(results))
     ok = all(r["passed"] for cases in results.values() for r in cases.values())

@@ -64,6 +64,17 @@ def test_scenario_table_and_targets():
 
 
 
+def test_a_recording_rate_the_simulator_cannot_make_is_refused(capsys):
+    """``--fps`` records the simulations at another rate; 45 fps does not divide the physics
+    rate (600 Hz), so the command refuses it before simulating, naming the rates it can."""
+    from pipelines.validate import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["a", "--fps", "45"])
+    assert stop.value.code == 2
+    assert "45 fps: must divide the physics rate" in capsys.readouterr().err
+
+
 def test_push_cases_given_the_floor_friction_have_targets():
     """Issue #9: a push labelled with the simulator's floor friction has the hand (floor + 5 %
     of the box's weight), ground and exact-kinematics torque targets; a guess 50 % off has
