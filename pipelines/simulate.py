@@ -2260,6 +2260,12 @@ seat keys only in i, j, where ``ground_force`` is the feet's alone). Scalars: ``
 ``physics_dt_s``, ``body_mass``, ``obj_mass``, ``gravity`` (3,), ``averaging`` (str)."""
 
 
+def rate_suffix(fps_hz: float) -> str:
+    """A simulation folder's suffix for its recording rate: ``""`` at :data:`FPS_HZ`, else
+    ``"_<fps>fps"`` (e.g. ``"_60fps"``)."""
+    return "" if float(fps_hz) == FPS_HZ else f"_{float(fps_hz):g}fps"
+
+
 def parse_gains(settings) -> Gains:
     """:class:`Gains` with ``NAME=VALUE`` texts (e.g. ``reg_leg_torque=1e-4``) over the
     defaults; a ValueError names an unknown setting or a value that is not a number."""
@@ -2309,8 +2315,7 @@ def simulate(
     checks["kinematic"] = kinematic_check(run.seq, run.truth)
     paths = None
     if out_dir is not None:
-        rate = "" if fps_hz == FPS_HZ else f"_{fps_hz:g}fps"
-        folder = Path(out_dir) / f"{scenario}_{SCENARIO_NAMES[scenario]}{rate}"
+        folder = Path(out_dir) / f"{scenario}_{SCENARIO_NAMES[scenario]}{rate_suffix(fps_hz)}"
         folder.mkdir(parents=True, exist_ok=True)
         paths = {
             "seq": write_npz(folder / "seq.npz", run.seq),

@@ -358,8 +358,7 @@ def scenario_data(
         folder = folder.with_name(f"{folder.name}_seed{sim_seed}")
     for text in sorted(sim_gains):
         folder = folder.with_name(f"{folder.name}_{text.replace('=', '')}")
-    if fps != S.FPS_HZ:
-        folder = folder.with_name(f"{folder.name}_fps{fps:g}")
+    folder = folder.with_name(folder.name + S.rate_suffix(fps))
     length = duration_s if duration_s is not None else S.DEFAULT_DURATION_S[name]
     frames = int(round(length * fps)) + 1
     seq_path, truth_path = folder / "seq.npz", folder / "truth.npz"
