@@ -34,16 +34,6 @@ GRID = (-3.0, 0.0, -4.0, 3.0, 2.0, 4.0, 6, 2, 8)
 SCENE = "00000000-d4cc-46e4-b5ea-65e01954dbfa"
 
 
-def _body_kg():
-    from forcelabel.body import build_body
-    from forcelabel.sequence import validate_sequence
-    from pipelines.synthetic import random_smooth_motion
-
-    arrays = random_smooth_motion(2)
-    arrays["body_mass"] = np.array(BODY_KG)
-    return build_body(validate_sequence(arrays, f"nominal_{BODY_KG:g}kg"))
-
-
 def _world_joints(seq: dict) -> np.ndarray:
     """(T, 24, 3) m, world: the contract's forward kinematics of a simulator ``seq.npz``."""
     T = len(seq["root_pos"])
@@ -65,12 +55,8 @@ def write_fixture(out: Path, scenarios=("c", "d", "h"), duration_s: float | None
     from pipelines.sample import write_obj
     from pipelines.trumans import Y_UP_TO_Z_UP as M
 
-    nominal = sim.nominal_body
-    sim.nominal_body = _body_kg  # the simulator's body, at BODY_KG, for these runs only
-    try:
-        runs = [sim.run_scenario(scenario, duration_s) for scenario in scenarios]
-    finally:
-        sim.nominal_body = nominal
+    person = sim.Person(mass_kg=BODY_KG)
+    runs = [sim.run_scenario(scenario, duration_s, person=person) for scenario in scenarios]
     out = Path(out)
     for sub in ("truth", "Scene", "Object_all/Object_pose", "Object_all/Object_mesh"):
         (out / sub).mkdir(parents=True, exist_ok=True)

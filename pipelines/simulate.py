@@ -202,14 +202,64 @@ is defined there). The labeller infers them from the skeleton instead
 body and points are this body's turned by that much."""
 
 
-def nominal_body() -> Body:
-    """The nominal 75 kg male body of the synthetic pipeline: de Leva segments and the default
-    candidate points on SMPL's exact axes (:data:`SIM_REST_AXES`)."""
+@dataclass(frozen=True)
+class Person:
+    """The simulated person: total mass ``mass_kg`` (kg), the nominal skeleton scaled by
+    ``scale`` (every rest offset; 1 = the nominal 1.7-1.8 m), de Leva's segment tables of
+    ``gender`` (``"male"``, ``"female"``). The default is the 75 kg male of the table."""
+
+    mass_kg: float = 75.0
+    scale: float = 1.0
+    gender: str = "male"
+
+    def suffix(self) -> str:
+        """A simulation folder's suffix: ``""`` for the default person, else e.g.
+        ``"_58kg_x0.93_female"`` (only what differs)."""
+        default, parts = Person(), []
+        if self.mass_kg != default.mass_kg:
+            parts.append(f"{self.mass_kg:g}kg")
+        if self.scale != default.scale:
+            parts.append(f"x{self.scale:g}")
+        if self.gender != default.gender:
+            parts.append(self.gender)
+        return "".join(f"_{part}" for part in parts)
+
+
+def parse_person(settings) -> Person:
+    """:class:`Person` with ``NAME=VALUE`` texts (``mass_kg=58``, ``scale=0.93``,
+    ``gender=female``) over the defaults; a ValueError names what is wrong."""
+    values: dict = {}
+    for text in settings or ():
+        name, sep, value = text.partition("=")
+        if not sep or name not in {f.name for f in fields(Person)}:
+            raise ValueError(
+                f"person {text!r}: expected NAME=VALUE, NAME one of mass_kg, scale, gender"
+            )
+        if name == "gender":
+            if value not in ("male", "female"):
+                raise ValueError(f"person {text!r}: gender must be male or female")
+            values[name] = value
+            continue
+        try:
+            number = float(value)
+        except ValueError:
+            raise ValueError(f"person {text!r}: {value!r} is not a number") from None
+        if not number > 0.0:
+            raise ValueError(f"person {text!r}: must be > 0")
+        values[name] = number
+    return replace(Person(), **values)
+
+
+def nominal_body(person: Person = Person()) -> Body:
+    """The synthetic pipeline's body of ``person`` (default: the nominal 75 kg male): de Leva
+    segments and the default candidate points on SMPL's exact axes (:data:`SIM_REST_AXES`)."""
     from forcelabel.anthropometry import de_leva_segments
     from forcelabel.body import build_model
     from forcelabel.contact_points import default_hand_points, default_scene_points
 
     arrays = random_smooth_motion(2)
+    arrays["rest_offsets"] = person.scale * np.asarray(arrays["rest_offsets"], dtype=float)
+    arrays["body_mass"], arrays["gender"] = np.array(person.mass_kg), np.array(person.gender)
     seq = validate_sequence(arrays, "simulate_nominal")
     off = np.asarray(seq.rest_offsets_m, dtype=float)
     segments = de_leva_segments(off, seq.body_mass_kg, seq.gender, rest_axes=SIM_REST_AXES)
@@ -1955,13 +2005,13 @@ def record_at(run: Run, fps_hz: float) -> tuple[dict, dict]:
 
 def run_scenario(
     name: str, duration_s: float | None = None, seed: int = 0, gains: Gains = Gains(),
-    verbose: bool = False, fps_hz: float = FPS_HZ,
+    verbose: bool = False, fps_hz: float = FPS_HZ, person: Person = Person(),
 ) -> Run:  # fmt: skip
-    """Build, settle, simulate and record scenario ``name`` at ``fps_hz``; see
+    """Build, settle, simulate and record scenario ``name`` of ``person`` at ``fps_hz``; see
     :func:`simulate`."""
     t_wall = time.perf_counter()
     K = steps_per_frame(fps_hz)
-    body = nominal_body()
+    body = nominal_body(person)
     box = {"c": BOX_C, "d": BOX_D, "e": BOX_D, "g": BOX_G, "h": BOX_H}.get(name)
     seat = seat_spec(build_sim_model(body)) if name in ("i", "j") else None
     sm = build_sim_model(body, box, seat)
@@ -2010,6 +2060,7 @@ def run_scenario(
              "pelvis_ref_z": ref.qpos[:last_step, 2]}  # fmt: skip
     run = Run({}, {}, rec, {}, sm, sc, steps)
     seq, truth = record_at(run, fps_hz)
+    seq["gender"] = np.array(person.gender)
     qpos_f = qpos_s[frame_steps]
     pelvis_ref_z = truth["pelvis_height_ref"]
     stats = {
@@ -2284,7 +2335,7 @@ def parse_gains(settings) -> Gains:
 
 def simulate(
     scenario: str, duration_s: float | None = None, out_dir: Path | None = None, seed: int = 0,
-    fps_hz: float = FPS_HZ, gains: Gains = Gains(),
+    fps_hz: float = FPS_HZ, gains: Gains = Gains(), person: Person = Person(),
 ) -> dict:  # fmt: skip
     """Simulate one scenario and (optionally) write ``seq.npz`` and ``truth.npz``.
 
@@ -2302,6 +2353,8 @@ def simulate(
         writes to ``<scenario>_<name>_<fps>fps``.
     gains : controller settings (:class:`Gains`, :func:`parse_gains`): another simulated
         person, e.g. a sitter with relaxed legs.
+    person : the body (:class:`Person`, :func:`parse_person`): mass, stature, gender; another
+        than the default writes to ``<scenario>_<name><person suffix>[_<fps>fps]``.
 
     Returns
     -------
@@ -2309,13 +2362,14 @@ def simulate(
     errors), ``checks`` (:func:`newton_check` and :func:`kinematic_check` summaries) and
     ``paths`` (``{"seq": Path, "truth": Path}`` or None).
     """
-    run = run_scenario(scenario, duration_s, seed, gains, fps_hz=fps_hz)
+    run = run_scenario(scenario, duration_s, seed, gains, fps_hz=fps_hz, person=person)
     nc = newton_check(run.truth)
     checks = {k: v for k, v in nc.items() if not k.endswith("_N") or k == "third_law_max_N"}
     checks["kinematic"] = kinematic_check(run.seq, run.truth)
     paths = None
     if out_dir is not None:
-        folder = Path(out_dir) / f"{scenario}_{SCENARIO_NAMES[scenario]}{rate_suffix(fps_hz)}"
+        name = f"{scenario}_{SCENARIO_NAMES[scenario]}{person.suffix()}{rate_suffix(fps_hz)}"
+        folder = Path(out_dir) / name
         folder.mkdir(parents=True, exist_ok=True)
         paths = {
             "seq": write_npz(folder / "seq.npz", run.seq),
@@ -2327,7 +2381,7 @@ def simulate(
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m pipelines.simulate {a,...,j,all} --out DIR [--duration S] [--seed N]
-    [--fps F] [--gains NAME=VALUE ...]``."""
+    [--fps F] [--gains NAME=VALUE ...] [--person NAME=VALUE ...]``."""
     parser = argparse.ArgumentParser(description="simulate ground-truth force sequences")
     parser.add_argument("scenario", choices=[*SCENARIOS, "all"])
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -2338,16 +2392,20 @@ def main(argv: list[str] | None = None) -> int:
         "--gains", action="append", metavar="NAME=VALUE", help="a controller setting over the "
         "defaults (Gains), e.g. reg_leg_torque=1e-4; repeatable"
     )  # fmt: skip
+    parser.add_argument(
+        "--person", action="append", metavar="NAME=VALUE", help="the simulated body over the "
+        "default 75 kg male (Person): mass_kg=58, scale=0.93, gender=female; repeatable"
+    )  # fmt: skip
     args = parser.parse_args(argv)
     try:
-        gains = parse_gains(args.gains)
+        gains, person = parse_gains(args.gains), parse_person(args.person)
     except ValueError as exc:
         parser.error(str(exc))
     names = SCENARIOS if args.scenario == "all" else (args.scenario,)
     status = 0
     for name in names:
         try:
-            res = simulate(name, args.duration, args.out, args.seed, args.fps, gains)
+            res = simulate(name, args.duration, args.out, args.seed, args.fps, gains, person)
         except (RuntimeError, ValueError) as exc:
             print(f"{name}: FAILED: {exc}")
             status = 1

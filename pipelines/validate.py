@@ -342,23 +342,24 @@ def _load_npz(path: Path) -> dict:
 
 def scenario_data(
     name: str, duration_s: float | None, root: Path, sim_seed: int = 0, sim_gains=(),
-    fps_hz: float | None = None,
+    fps_hz: float | None = None, sim_person=(),
 ) -> tuple[dict, dict]:  # fmt: skip
     """``(seq, truth)`` arrays of scenario ``name``: read from ``root`` when a simulation of
     the same length (simulator seed: 0 the nominal amplitudes, others vary them by up to
     ±15 %; controller settings ``sim_gains``, ``NAME=VALUE`` texts of
-    :func:`pipelines.simulate.parse_gains`; recorded at ``fps_hz``, default the simulator's
+    :func:`pipelines.simulate.parse_gains`; the body ``sim_person``, ``NAME=VALUE`` texts of
+    :func:`pipelines.simulate.parse_person`; recorded at ``fps_hz``, default the simulator's
     30 fps) is there, else simulated (and written there)."""
     from pipelines import simulate as S
 
-    gains = S.parse_gains(sim_gains)
+    gains, person = S.parse_gains(sim_gains), S.parse_person(sim_person)
     fps = float(fps_hz or S.FPS_HZ)
     folder = root / f"{name}_{S.SCENARIO_NAMES.get(name, name)}"
     if sim_seed:
         folder = folder.with_name(f"{folder.name}_seed{sim_seed}")
     for text in sorted(sim_gains):
         folder = folder.with_name(f"{folder.name}_{text.replace('=', '')}")
-    folder = folder.with_name(folder.name + S.rate_suffix(fps))
+    folder = folder.with_name(folder.name + person.suffix() + S.rate_suffix(fps))
     length = duration_s if duration_s is not None else S.DEFAULT_DURATION_S[name]
     frames = int(round(length * fps)) + 1
     seq_path, truth_path = folder / "seq.npz", folder / "truth.npz"
@@ -366,7 +367,7 @@ def scenario_data(
         seq, truth = _load_npz(seq_path), _load_npz(truth_path)
         if len(truth["time_s"]) == frames and len(seq["root_orient"]) == frames:
             return seq, truth
-    sim = S.simulate(name, duration_s, seed=sim_seed, fps_hz=fps, gains=gains)
+    sim = S.simulate(name, duration_s, seed=sim_seed, fps_hz=fps, gains=gains, person=person)
     folder.mkdir(parents=True, exist_ok=True)
     S.write_npz(seq_path, sim["seq"])
     S.write_npz(truth_path, sim["truth"])
@@ -519,6 +520,7 @@ def run(
     sim_seed: int = 0,
     sim_gains=(),
     fps_hz: float | None = None,
+    sim_person=(),
 ) -> dict:
     """Simulate each scenario once, label it under each perturbation and compare.
 
@@ -526,7 +528,8 @@ def run(
     object). ``jobs`` > 1 runs simulations and cases in that many processes. ``draw`` and
     ``sim_seed`` (0: the table's) give other noise draws and other simulated amplitudes of
     the same cases: targets should hold on them too. ``sim_gains`` (``NAME=VALUE`` texts)
-    simulate another person (:class:`pipelines.simulate.Gains`); ``fps_hz`` records the
+    simulate another controller (:class:`pipelines.simulate.Gains`), ``sim_person`` another
+    body (:class:`pipelines.simulate.Person`: mass, stature, gender); ``fps_hz`` records the
     simulations at another rate (default the simulator's 30 fps).
     """
     from joblib import Parallel, delayed
@@ -544,7 +547,8 @@ def run(
         root = Path(out_dir or tmp)
         root.mkdir(parents=True, exist_ok=True)
         sims = map_(
-            scenario_data, [(n, duration_s, root, sim_seed, sim_gains, fps_hz) for n in names]
+            scenario_data,
+            [(n, duration_s, root, sim_seed, sim_gains, fps_hz, sim_person) for n in names],
         )
         data = dict(zip(names, sims))
         cases = [
@@ -673,6 +677,11 @@ def main(argv: list[str] | None = None) -> int:
         "reg_leg_torque=1e-4 (a seated person with relaxed legs); repeatable"
     )  # fmt: skip
     parser.add_argument(
+        "--sim-person", action="append", default=[], metavar="NAME=VALUE", help="simulate "
+        "another body than the 75 kg male (pipelines.simulate.Person): mass_kg=58, "
+        "scale=0.93, gender=female; repeatable"
+    )  # fmt: skip
+    parser.add_argument(
         "--fps", type=float, default=None, help="record the simulations at this rate, frames/s "
         "(600 / K: 30, 40, 50, 60, 75, 100, 120, ...; default 30)"
     )  # fmt: skip
@@ -680,9 +689,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         perts = parse_perturbations(args.perturb)
         available_scenarios(args.scenarios)
-        from pipelines.simulate import parse_gains, steps_per_frame
+        from pipelines.simulate import parse_gains, parse_person, steps_per_frame
 
         parse_gains(args.sim_gains)
+        parse_person(args.sim_person)
         if args.fps is not None:
             steps_per_frame(args.fps)
     except ValueError as exc:
@@ -690,7 +700,7 @@ def main(argv: list[str] | None = None) -> int:
     results = run(
         args.scenarios, args.duration, args.out, perturbations=perts, jobs=args.jobs,
         draw=args.draw, sim_seed=args.sim_seed, sim_gains=tuple(args.sim_gains),
-        fps_hz=args.fps,
+        fps_hz=args.fps, sim_person=tuple(args.sim_person),
     )  # fmt: skip
     print(format_table(results))
     ok = all(r["passed"] for cases in results.values() for r in cases.values())

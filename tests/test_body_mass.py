@@ -241,9 +241,6 @@ def test_a_70_kg_simulation_through_the_trumans_adapter(tmp_path):
     from pipelines.body_mass_check import measure, write_fixture
 
     write_fixture(tmp_path / "release", ["c"], duration_s=2.0)
-    from pipelines.simulate import nominal_body
-
-    assert nominal_body().total_mass_kg == pytest.approx(75.0)  # the simulator's body restored
     (row,) = measure(tmp_path / "release")
     assert row["source"] == "stature" and row["truth_kg"] == 70.0
     mass_error = 100 * (row["body_kg"] / 70.0 - 1)

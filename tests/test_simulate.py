@@ -438,6 +438,24 @@ def test_gains_settings_are_parsed_and_unknown_ones_named():
         sim.parse_gains(["reg_leg_torque=much"])
 
 
+def test_another_person_has_its_mass_stature_and_segment_tables():
+    """A 58 kg woman at 0.93 × the nominal skeleton: the total mass is hers, every bone is
+    0.93 × as long, the mass is shared by de Leva's female table (not the male one's shares),
+    and the folder suffix names what differs from the default person."""
+    person = sim.parse_person(["mass_kg=58", "scale=0.93", "gender=female"])
+    assert person == sim.Person(58.0, 0.93, "female")
+    body, nominal = sim.nominal_body(person), sim.nominal_body()
+    assert body.total_mass_kg == pytest.approx(58.0)
+    np.testing.assert_allclose(body.rest_offsets_m, 0.93 * nominal.rest_offsets_m, rtol=1e-12)
+    share = body.segments.mass_kg / 58.0
+    assert not np.allclose(share, nominal.segments.mass_kg / 75.0, atol=1e-3)
+    assert person.suffix() == "_58kg_x0.93_female" and sim.Person().suffix() == ""
+    for bad, what in (("mass=58", "NAME=VALUE"), ("scale=-1", "> 0"), ("gender=x", "gender"),
+                      ("mass_kg=heavy", "not a number")):  # fmt: skip
+        with pytest.raises(ValueError, match=what):
+            sim.parse_person([bad])
+
+
 @pytest.mark.slow
 def test_seated_voxels_j_is_i_with_an_occupancy_grid(more_runs):
     i, j = more_runs["i", 2.0], more_runs["j", 2.0]
