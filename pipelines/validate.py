@@ -374,6 +374,15 @@ def scenario_data(
     return sim["seq"], sim["truth"]
 
 
+def _simulated(name: str, *args) -> tuple[dict, dict] | str:
+    """:func:`scenario_data`, or the simulator's error as text where the simulation fails
+    (e.g. diverges for another body, ``--sim-person``)."""
+    try:
+        return scenario_data(name, *args)
+    except RuntimeError as exc:
+        return f"simulation: {exc}"
+
+
 def case_seed(scenario: str, perturbation: str, draw: int = 0) -> int:
     """The deterministic seed of a case's perturbation; ``draw`` > 0 gives other noise
     draws of the same perturbation (the held-out-like check of ``--draw``).
@@ -547,17 +556,17 @@ def run(
         root = Path(out_dir or tmp)
         root.mkdir(parents=True, exist_ok=True)
         sims = map_(
-            scenario_data,
+            _simulated,
             [(n, duration_s, root, sim_seed, sim_gains, fps_hz, sim_person) for n in names],
         )
-        data = dict(zip(names, sims))
+        data = {n: sim for n, sim in zip(names, sims) if not isinstance(sim, str)}
         cases = [
             (n, p)
-            for n in names
+            for n in data
             for p in perts
             if p not in P.NEEDS_OBJECT or "obj_verts" in data[n][0]
             if p not in FRICTION_CASES
-        ] + [(n, p) for n in names for p in perts if p in FRICTION_CASES and props(n).push]
+        ] + [(n, p) for n in data for p in perts if p in FRICTION_CASES and props(n).push]
         cases_dir = None if out_dir is None else root / "cases"
         args = [
             (n, p, data[n][0], data[n][1], cfg, cases_dir and cases_dir / f"{n}_{p}", draw)
@@ -565,6 +574,10 @@ def run(
         ]
         figures = map_(run_case, args)
     results: dict = {n: {} for n in names}
+    for n, sim in zip(names, sims):
+        if isinstance(sim, str):  # the simulator failed: one failed row, the others go on
+            results[n]["simulation"] = {"error": sim, "solve_s": 0.0, "missed": ["simulation"],
+                                        "passed": False}  # fmt: skip
     for (n, p), f in zip(cases, figures):
         results[n][p] = f
     return results

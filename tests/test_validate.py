@@ -75,6 +75,24 @@ def test_a_recording_rate_the_simulator_cannot_make_is_refused(capsys):
     assert "45 fps: must divide the physics rate" in capsys.readouterr().err
 
 
+def test_a_simulation_that_fails_is_one_failed_row_and_the_others_run(monkeypatch, capsys):
+    """A simulated person the controller cannot balance (``--sim-person``) makes the
+    simulator raise; the table shows that scenario as one failed row naming the error, runs
+    the others and exits 1. Here every simulation fails, so no case is labelled."""
+    from pipelines import validate as V
+
+    def diverges(name, *args):
+        raise RuntimeError(f"scenario {name}: simulation diverged at t = 1.988 s")
+
+    monkeypatch.setattr(V, "scenario_data", diverges)
+    assert V.main(["ab", "--perturb", "clean", "--sim-person", "mass_kg=58"]) == 1
+    out = capsys.readouterr().out
+    for name in "ab":
+        assert f"{name} simulation" in out
+        assert f"FAIL simulation: scenario {name}: simulation diverged at t = 1.988 s" in out
+    assert "0/2 cases pass; 2 miss a target" in out
+
+
 def test_push_cases_given_the_floor_friction_have_targets():
     """Issue #9: a push labelled with the simulator's floor friction has the hand (floor + 5 %
     of the box's weight), ground and exact-kinematics torque targets; a guess 50 % off has
