@@ -256,8 +256,7 @@ def point_motion(
             "tij,tj->ti", dJ, dyn.v[:, cols]
         )
     support = support_mask(model)[joint].astype(float)  # (C, 24)
-    V = np.einsum("ck,tkx->tcx", support, contrib_v)
-    A = np.einsum("ck,tkx->tcx", support, contrib_a)
+    V, A = support @ contrib_v, support @ contrib_a  # (T, C, 6): Σ over the joints that move C
     p = point_positions(dyn, joint, offset_m)
     w = V[..., 3:6]
     p_dot = V[..., 0:3] + np.cross(w, p)

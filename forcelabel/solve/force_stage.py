@@ -486,7 +486,7 @@ def solve_forces(
         columns[..., 0] += (kinetic_per_k * var.normal_unit)[..., None] * var.columns[..., 2]
         base_force = base_force + (kinetic_per_k * var.base_k)[..., None] * var.columns[..., 2]
     R = np.matmul(maps, columns).transpose(0, 2, 1, 3).reshape(T, maps.shape[2], 3 * C)
-    targets = targets - np.einsum("tcri,tci->tr", maps, base_force)
+    targets = targets - np.einsum("tcri,tci->tr", maps, base_force, optimize=True)
     law_rows, law_lower = _law_rows(var, active, cfg, mu_limit)
     grip_rows, grip_limit = _grip_rows(data, var, forms, s.max_grip_bw * data.weight_N)
     rows = [law_rows, grip_rows]
