@@ -183,11 +183,11 @@ def test_box_resting_on_the_floor_is_carried_by_its_floor_points():
     np.testing.assert_allclose(result.forces_N[:, 0, 2], W, rtol=1e-3)
 
 
-def _random_problem(seed: int = 7, object_scene_mu=None) -> ProblemData:
+def _random_problem(seed: int = 7, object_scene_mu=None, frames: int = 4) -> ProblemData:
     """Random geometry for every contact group (touching, sliding, moving away, beyond the
     gate) and random demands."""
     rng = np.random.default_rng(seed)
-    T, Cs, Co, Cos = 4, 5, 4, 3
+    T, Cs, Co, Cos = frames, 5, 4, 3
     C, H = Cs + Co + Cos, Cs + Co
     normal = rng.normal(size=(T, C, 3))
     normal /= np.linalg.norm(normal, axis=2, keepdims=True)
@@ -236,6 +236,24 @@ def test_the_law_at_the_solved_coefficients_gives_back_the_settled_forces(model)
     assert np.all(result.coeff[..., 3] <= s.mu_max + 1e-9)
     pushes = np.einsum("tci,tci->tc", law, normal if model == "interphys" else UP[None, None])
     assert pushes.min() > -1e-3
+
+
+def test_a_long_capture_solved_in_blocks_gives_the_same_forces(monkeypatch):
+    """A capture longer than ``FRAMES_PER_BLOCK`` is solved block by block (its memory
+    bounded); the frames' QPs are independent, so the forces, coefficients and failed frames
+    are those of one solve of all frames (here 8 random frames with a known object–scene
+    friction and a torque reference, in blocks of 3: a status per block)."""
+    import forcelabel.solve.force_stage as FS
+
+    data = _random_problem(seed=3, object_scene_mu=0.4, frames=8)
+    reference = np.random.default_rng(1).normal(0.0, 5.0, (8, JOINT_DOFS))
+    whole = solve_forces(data, Config(), reference)
+    monkeypatch.setattr(FS, "FRAMES_PER_BLOCK", 3)
+    blocks = solve_forces(data, Config(), reference)
+    assert len(blocks.status) == 3 and len(whole.status) == 1
+    np.testing.assert_allclose(blocks.forces_N, whole.forces_N, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(blocks.coeff, whole.coeff, rtol=1e-12, atol=1e-12)
+    assert blocks.failed_frames == whole.failed_frames and blocks.converged == whole.converged
 
 
 def test_each_hand_pushes_at_most_its_grip_limit():

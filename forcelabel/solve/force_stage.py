@@ -465,6 +465,8 @@ def solve_forces(
     added to the cost: e.g. a simulation's true seat force (the seat oracle of
     :func:`pipelines.validate.seat_oracle`).
     """
+    if data.num_frames > FRAMES_PER_BLOCK:
+        return _solve_in_blocks(data, cfg, joint_torque_reference, extra_rows)
     start_time = time.perf_counter()
     s = cfg.solver
     T, C = data.num_frames, data.num_points
@@ -554,6 +556,40 @@ def solve_forces(
         build_s=qp.build_s,
         method="force_first",
         forces_N=var.forces(V),
+        failed_frames=failed,
+    )
+
+
+FRAMES_PER_BLOCK = 512
+"""Frames whose QPs are set up at once (about 0.6 MB a frame with a box lift's 38 points):
+a long capture is solved in blocks of this many frames, its memory bounded; the frames' QPs
+are independent, so the blocks give the same forces (docs/decisions.md#frame-blocks)."""
+
+
+def _solve_in_blocks(
+    data: ProblemData, cfg: Config, joint_torque_reference, extra_rows
+) -> SolveResult:
+    """:func:`solve_forces` block by block (:data:`FRAMES_PER_BLOCK`), joined into one
+    result (a status per block)."""
+    start_time = time.perf_counter()
+    parts, failed = [], []
+    for start in range(0, data.num_frames, FRAMES_PER_BLOCK):
+        f = slice(start, start + FRAMES_PER_BLOCK)
+        part = solve_forces(
+            data.frames(f), cfg,
+            None if joint_torque_reference is None else joint_torque_reference[f],
+            None if extra_rows is None else (extra_rows[0][f], extra_rows[1][f]),
+        )  # fmt: skip
+        parts.append(part)
+        failed += [start + frame for frame in part.failed_frames]
+    return SolveResult(
+        np.concatenate([part.coeff for part in parts]),
+        status=[status for part in parts for status in part.status],
+        converged=all(part.converged for part in parts),
+        wall_s=time.perf_counter() - start_time,
+        build_s=sum(part.build_s for part in parts),
+        method="force_first",
+        forces_N=np.concatenate([part.forces_N for part in parts]),
         failed_frames=failed,
     )
 

@@ -9,7 +9,7 @@ the last two on the object.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -108,6 +108,12 @@ class ProblemData:
     @property
     def num_frames(self) -> int:
         return self.tau_id.shape[0]
+
+    def frames(self, frames: slice) -> ProblemData:
+        """The same problem on ``frames`` only (every per-frame array sliced)."""
+        per_frame = ("geometry", "lever_root_m", "joint_map", "tau_id", "obj_wrench",
+                     "lever_obj_m")  # fmt: skip
+        return replace(self, **{name: getattr(self, name)[frames] for name in per_frame})
 
     @property
     def num_points(self) -> int:
