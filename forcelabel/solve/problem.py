@@ -185,8 +185,17 @@ class ProblemData:
         """(T, 6) the object's residual ``r_obj = obj_wrench − Σ_c object[c] λ_c`` (torque about
         its origin, N·m, and force, N; world) of the law's forces ``forces_N`` (T, C, 3) of
         every point (:meth:`residual_maps`)."""
-        _, obj, _ = self.residual_maps()
-        return self.obj_wrench - np.einsum("tcri,tci->tr", obj, forces_N)
+        return self.obj_wrench - np.einsum("tcri,tci->tr", self.object_map(), forces_N)
+
+    def object_map(self) -> np.ndarray:
+        """(T, C, 6, 3) the wrench about the object origin each point's force gives the object
+        (:meth:`residual_maps`)."""
+        obj = np.zeros((self.num_frames, self.num_points, 6, 3))
+        if self.has_object and self.num_points > self.num_scene:
+            obj[:, self.num_scene :] = (
+                wrench_map(self.lever_obj_m) * self.object_sign[None, :, None, None]
+            )
+        return obj
 
     def residual_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """How each point's force (the law's, world N) enters the residuals, per frame:
@@ -199,12 +208,9 @@ class ProblemData:
         - joints (T, C, 69, 3): ``Jᵀ`` of its label-layout Jacobian's joint columns:
           ``τ_joint = tau_id[joints] − Σ_c joints[c] λ_c``.
         """
-        T, C, H, Cs = self.num_frames, self.num_points, self.num_human, self.num_scene
+        T, C, H = self.num_frames, self.num_points, self.num_human
         root = np.zeros((T, C, 6, 3))
         root[:, :H] = wrench_map(self.lever_root_m)
-        obj = np.zeros((T, C, 6, 3))
-        if self.has_object and C > Cs:
-            obj[:, Cs:] = wrench_map(self.lever_obj_m) * self.object_sign[None, :, None, None]
         joints = np.zeros((T, C, JOINT_DOFS, 3))
         joints[:, :H] = self.joint_map.transpose(0, 1, 3, 2)
-        return root, obj, joints
+        return root, self.object_map(), joints
