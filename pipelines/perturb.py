@@ -27,9 +27,11 @@ left); "local" rotations are the axis-angle vectors of ``root_orient`` (rest →
 
 :data:`VARIANTS` are held-out-like versions, not in the table: the same defects at other sizes
 (``lift4``, ``lift12``, ``lower8``, ``lower25``, ``hands_off6`` … ``hands_off18``,
-``hands_in5``, ``hands_in15``, ``jitter_mid`` 1 mm / 0.003 rad) and several at once
-(``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
-off, ``jitter_lo``; ``all_in``: the default body, 15 mm down, palms 10 mm in, ``jitter_lo``).
+``hands_in5``, ``hands_in15``, ``jitter_mid`` 1 mm / 0.003 rad), one defect the table does
+not have (``slide2``: the capture sliding ±2 cm back and forth over the scene, skating feet,
+:func:`slide`) and several at once (``*_jit``: one defect then ``jitter_lo``; ``all_off``:
+the default body, 8 mm up, palms 12 mm off, ``jitter_lo``; ``all_in``: the default body,
+15 mm down, palms 10 mm in, ``jitter_lo``).
 """
 
 from __future__ import annotations
@@ -52,6 +54,9 @@ LIFT_M = 0.008
 """``lift8``: the capture is moved this far up, m."""
 LOWER_M = 0.015
 """``lower15``: the capture is moved this far down, m."""
+SLIDE_M, SLIDE_PERIOD_S = 0.02, 4.0
+"""``slide2`` (a variant): the capture slides back and forth by this much (m) with this
+period (s) along world x (y: 0.7 × the frequency)."""
 HANDS_OFF_M = 0.012
 """``hands_off12``: the grasped faces move this far away from the palms, m."""
 HANDS_IN_M = 0.010
@@ -200,16 +205,35 @@ def body_off(seq_arrays: dict, rng: np.random.Generator) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-def shift_up(seq_arrays: dict, dz_m: float) -> dict:
-    """The whole capture moved by ``dz_m`` (m, world z; < 0 down): the pelvis position
-    (``root_pos`` or ``trans``) and ``obj_trans``. The ground and any scene stay."""
+def _moved(seq_arrays: dict, offset_m: np.ndarray) -> dict:
+    """The whole capture moved by ``offset_m`` (3,) or per frame (T, 3), m, world: the
+    pelvis position (``root_pos`` or ``trans``) and ``obj_trans``. The ground and any scene
+    stay."""
     a = _copy(seq_arrays)
-    up = np.array([0.0, 0.0, float(dz_m)])
     key = _root_key(a)
-    a[key] = np.asarray(a[key], float) + up
+    a[key] = np.asarray(a[key], float) + offset_m
     if "obj_trans" in a:
-        a["obj_trans"] = np.asarray(a["obj_trans"], float) + up
+        a["obj_trans"] = np.asarray(a["obj_trans"], float) + offset_m
     return a
+
+
+def shift_up(seq_arrays: dict, dz_m: float) -> dict:
+    """The whole capture moved by ``dz_m`` (m, world z; < 0 down); the ground and any scene
+    stay."""
+    return _moved(seq_arrays, np.array([0.0, 0.0, float(dz_m)]))
+
+
+def slide(seq_arrays: dict, amp_m: float = SLIDE_M, period_s: float = SLIDE_PERIOD_S) -> dict:
+    """The whole capture slid back and forth over the static scene, a drifting registration:
+    ``amp_m sin(2π t / P)`` along world x and ``amp_m sin(0.7 · 2π t / P + 1)`` along y
+    (``P = period_s``), so planted feet, a seated pelvis and a resting object skate at up to
+    ``2π amp_m / P`` (3.1 cm/s at the defaults) and the COM gains at most
+    ``(2π / P)² amp_m`` (0.05 m/s²) of acceleration; the ground and any scene stay."""
+    t = np.arange(len(seq_arrays[_root_key(seq_arrays)])) / float(seq_arrays["fps"])
+    w = 2.0 * np.pi / period_s
+    offset = np.zeros((len(t), 3))
+    offset[:, 0], offset[:, 1] = amp_m * np.sin(w * t), amp_m * np.sin(0.7 * w * t + 1.0)
+    return _moved(seq_arrays, offset)
 
 
 def lift8(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
@@ -463,6 +487,8 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "lower15_jit": _then(lower15, jitter_lo),
     "hands_off12_jit": _then(hands_off12, jitter_lo),
     "hands_in10_jit": _then(hands_in10, jitter_lo),
+    "slide2": lambda seq_arrays, rng=None: slide(seq_arrays),
+    "slide2_jit": _then(lambda seq_arrays, rng=None: slide(seq_arrays), jitter_lo),
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
 }

@@ -86,6 +86,22 @@ def test_lift_moves_every_joint_by_8_mm():
     )
 
 
+def test_slide_moves_the_whole_capture_back_and_forth_over_the_scene():
+    """``slide2``: every joint and the object move by the same horizontal offset, at most
+    2 cm along each axis, skating at no more than 2π · 2 cm / 4 s per axis."""
+    arrays = with_box_at_left_palm(121)  # 4 s at 30 fps
+    out = P.perturb("slide2", arrays)
+    j0, _, _ = world_joints_and_points(arrays)
+    j1, _, _ = world_joints_and_points(out)
+    offset = out["obj_trans"] - arrays["obj_trans"]
+    np.testing.assert_allclose(j1 - j0, np.broadcast_to(offset[:, None], j0.shape), atol=1e-12)
+    assert np.all(offset[:, 2] == 0) and np.abs(offset[:, :2]).max() <= P.SLIDE_M + 1e-12
+    assert np.abs(offset[:, 0]).max() > 0.95 * P.SLIDE_M  # a whole period: the full swing
+    speed = np.abs(np.diff(offset[:, :2], axis=0)).max() * float(arrays["fps"])
+    assert speed <= 2 * np.pi * P.SLIDE_M / P.SLIDE_PERIOD_S
+    assert "slide2_jit" in P.NOISY and "slide2" not in P.NEEDS_OBJECT
+
+
 @pytest.mark.parametrize("name, outward", [("hands_off12", -0.012), ("hands_in10", 0.010)])
 def test_hands_perturbations_move_the_touched_face(name, outward):
     arrays = with_box_at_left_palm()
