@@ -229,24 +229,15 @@ def parse_person(settings) -> Person:
     """:class:`Person` with ``NAME=VALUE`` texts (``mass_kg=58``, ``scale=0.93``,
     ``gender=female``) over the defaults; a ValueError names what is wrong."""
     values: dict = {}
-    for text in settings or ():
-        name, sep, value = text.partition("=")
-        if not sep or name not in {f.name for f in fields(Person)}:
-            raise ValueError(
-                f"person {text!r}: expected NAME=VALUE, NAME one of mass_kg, scale, gender"
-            )
+    for text, name, value in _name_values(settings, "person", {f.name for f in fields(Person)}):
         if name == "gender":
             if value not in ("male", "female"):
                 raise ValueError(f"person {text!r}: gender must be male or female")
             values[name] = value
-            continue
-        try:
-            number = float(value)
-        except ValueError:
-            raise ValueError(f"person {text!r}: {value!r} is not a number") from None
-        if not number > 0.0:
+        elif not _number("person", text, value) > 0.0:
             raise ValueError(f"person {text!r}: must be > 0")
-        values[name] = number
+        else:
+            values[name] = float(value)
     return replace(Person(), **values)
 
 
@@ -543,6 +534,8 @@ class SimModel:
     soles : per side the sole reference frame on the ankle segment (:func:`sole_frames`).
     seat : the static seat (scenarios i, j), or None; seat_geom its geom id (-1: none);
         seat_part_geoms : per :data:`SEAT_PARTS` name, the geom id of its sphere.
+    gender : the de Leva table the body's segments come from (:class:`Person`), written as
+        the ``seq.npz``'s ``gender``.
     """
 
     xml: str
@@ -564,6 +557,7 @@ class SimModel:
     seat: SeatSpec | None = None
     seat_geom: int = -1
     seat_part_geoms: dict = field(default_factory=dict)
+    gender: str = "male"
 
     @property
     def joint_dofs(self) -> np.ndarray:
@@ -593,10 +587,11 @@ def palm_rectangle(body: Body, side: str, half_m=PALM_RECT_HALF_M) -> np.ndarray
 
 
 def build_sim_model(
-    body: Body, box: BoxSpec | None = None, seat: SeatSpec | None = None
+    body: Body, box: BoxSpec | None = None, seat: SeatSpec | None = None, gender: str = "male"
 ) -> SimModel:
-    """Compile the simulation model of ``body`` (and optionally a welded box, or a static
-    seat with collision spheres at the buttock and thigh candidates); see module doc."""
+    """Compile the simulation model of ``body`` (its segments from de Leva's ``gender``
+    table; and optionally a welded box, or a static seat with collision spheres at the
+    buttock and thigh candidates); see module doc."""
     root = ET.fromstring(export_mjcf(body, timestep_s=PHYSICS_DT_S))
     option = root.find("option")
     option.set("integrator", "Euler")
@@ -746,7 +741,7 @@ def build_sim_model(
     assert model.nu == 69
     sm = SimModel(
         xml, model, body, box, qposadr, dofadr, slice(0, 75), box_dofs, box_qpos, foot_geoms,
-        box_geom, weld_ids, body_ids, box_body, feet, sole_frames(body),
+        box_geom, weld_ids, body_ids, box_body, feet, sole_frames(body), gender=gender,
     )  # fmt: skip
     if seat is not None:
         sm.seat = seat
@@ -2014,7 +2009,7 @@ def run_scenario(
     body = nominal_body(person)
     box = {"c": BOX_C, "d": BOX_D, "e": BOX_D, "g": BOX_G, "h": BOX_H}.get(name)
     seat = seat_spec(build_sim_model(body)) if name in ("i", "j") else None
-    sm = build_sim_model(body, box, seat)
+    sm = build_sim_model(body, box, seat, person.gender)
     sc = scenario(sm, name, duration_s, seed)
     ref = build_reference(sm, sc)
     t_ref = time.perf_counter() - t_wall
@@ -2060,7 +2055,6 @@ def run_scenario(
              "pelvis_ref_z": ref.qpos[:last_step, 2]}  # fmt: skip
     run = Run({}, {}, rec, {}, sm, sc, steps)
     seq, truth = record_at(run, fps_hz)
-    seq["gender"] = np.array(person.gender)
     qpos_f = qpos_s[frame_steps]
     pelvis_ref_z = truth["pelvis_height_ref"]
     stats = {
@@ -2100,7 +2094,7 @@ def _seq_arrays(
         "pose_body": pose.reshape(T, 69),
         "rest_offsets": sm.body.rest_offsets_m.copy(),
         "body_mass": np.array(sm.human_mass_kg),
-        "gender": np.array("male"),
+        "gender": np.array(sm.gender),
         "seq_name": np.array(f"mujoco_{sc.name}_{SCENARIO_NAMES[sc.name]}"),
         "gravity": sm.model.opt.gravity.copy(),
         "segment_mass": seg.mass_kg.copy(),
@@ -2317,19 +2311,29 @@ def rate_suffix(fps_hz: float) -> str:
     return "" if float(fps_hz) == FPS_HZ else f"_{float(fps_hz):g}fps"
 
 
+def _name_values(settings, what: str, known):
+    """``(text, name, value)`` of each ``NAME=VALUE`` text; a ValueError names a text that is
+    not one or whose NAME is not ``known``."""
+    for text in settings or ():
+        name, sep, value = text.partition("=")
+        if not sep or name not in known:
+            raise ValueError(f"{what} {text!r}: expected NAME=VALUE, NAME one of {sorted(known)}")
+        yield text, name, value
+
+
+def _number(what: str, text: str, value: str) -> float:
+    try:
+        return float(value)
+    except ValueError:
+        raise ValueError(f"{what} {text!r}: {value!r} is not a number") from None
+
+
 def parse_gains(settings) -> Gains:
     """:class:`Gains` with ``NAME=VALUE`` texts (e.g. ``reg_leg_torque=1e-4``) over the
     defaults; a ValueError names an unknown setting or a value that is not a number."""
     known = {f.name for f in fields(Gains)}
-    values = {}
-    for text in settings or ():
-        name, sep, value = text.partition("=")
-        if not sep or name not in known:
-            raise ValueError(f"gains {text!r}: expected NAME=VALUE, NAME one of {sorted(known)}")
-        try:
-            values[name] = float(value)
-        except ValueError:
-            raise ValueError(f"gains {text!r}: {value!r} is not a number") from None
+    values = {name: _number("gains", text, value)
+              for text, name, value in _name_values(settings, "gains", known)}  # fmt: skip
     return replace(Gains(), **values)
 
 
