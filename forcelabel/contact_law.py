@@ -299,6 +299,39 @@ def kinetic_scales_with_normal(cfg: ContactLawConfig) -> bool:
     return cfg.model == "interphys"
 
 
+MAP_COLUMNS = 1024
+"""Points per call of a law ``Function`` mapped over points (:func:`map_points`): one map of
+this width is built once per process and reused for any number of points (the last call
+padded), where a map of each sequence's own width cost 5 ms to build, per group and call."""
+
+
+@lru_cache(maxsize=32)
+def _mapped(function: ca.Function, width: int) -> ca.Function:
+    return function.map(width)
+
+
+def map_points(function: ca.Function, *columns: np.ndarray) -> list[np.ndarray]:
+    """``function`` of one point (column-vector inputs) evaluated on each of the N columns of
+    ``columns`` (each (rows, N)), through :data:`MAP_COLUMNS`-wide maps: its outputs as a
+    map gives them, (rows, N × the output's columns per point), in the points' order."""
+    count = columns[0].shape[1]
+    width = min(MAP_COLUMNS, max(count, 1))
+    mapped, pieces = _mapped(function, width), []
+    for start in range(0, count, width):
+        chunk = [c[:, start : start + width] for c in columns]
+        short = width - chunk[0].shape[1]
+        if short:  # pad with copies of the last point (their results dropped)
+            chunk = [np.concatenate([c, np.repeat(c[:, -1:], short, 1)], 1) for c in chunk]
+        outputs = mapped(*chunk)
+        pieces.append([
+            np.asarray(o)[:, : (width - short) * function.size2_out(i)]
+            for i, o in enumerate(outputs)
+        ])  # fmt: skip
+    if not pieces:
+        return [np.zeros((function.size1_out(i), 0)) for i in range(function.n_out())]
+    return [np.concatenate(parts, axis=1) for parts in zip(*pieces)]
+
+
 def evaluate(
     cfg: ContactLawConfig,
     coeff: np.ndarray,
@@ -331,8 +364,8 @@ def evaluate(
         np.asarray(a, dtype=float).reshape(count, -1).T
         for a in (coeff, p_rel_m, normal, v_rel_mps, friction_source)
     ]
-    force, normal_force = contact_force_function(cfg, group).map(count)(*columns)
-    return np.asarray(force).T.reshape(*shape, 3), np.asarray(normal_force).reshape(shape)
+    force, normal_force = map_points(contact_force_function(cfg, group), *columns)
+    return force.T.reshape(*shape, 3), normal_force.reshape(shape)
 
 
 def body_friction_source(root_force_N: np.ndarray, body_mass_kg: float) -> np.ndarray:

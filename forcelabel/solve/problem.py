@@ -14,7 +14,12 @@ from functools import cached_property
 
 import numpy as np
 
-from forcelabel.contact_law import CONTACT_GROUPS, ContactLawConfig, linear_form_function
+from forcelabel.contact_law import (
+    CONTACT_GROUPS,
+    ContactLawConfig,
+    linear_form_function,
+    map_points,
+)
 from forcelabel.layout import (
     GEO_FRICTION_SOURCE,
     GEO_NORMAL,
@@ -163,9 +168,10 @@ class ProblemData:
         if n == 0:
             return [np.zeros((0, 0))] * 5
         geo = geo.reshape(n, GEOMETRY_WIDTH).T
-        return linear_form_function(law, group).map(n)(
-            geo[GEO_P_REL], geo[GEO_NORMAL], geo[GEO_V_REL], geo[GEO_FRICTION_SOURCE]
-        )
+        return map_points(
+            linear_form_function(law, group),
+            geo[GEO_P_REL], geo[GEO_NORMAL], geo[GEO_V_REL], geo[GEO_FRICTION_SOURCE],
+        )  # fmt: skip
 
     def linear_forms(self, law: ContactLawConfig) -> LinearForms:
         """The law's linear form at every point and frame (:class:`LinearForms`)."""
