@@ -313,3 +313,26 @@ def test_distance_gate_is_an_output_of_the_law_and_sets_its_reach(model):
     )  # fmt: skip
     assert np.array_equal(data.out_of_reach(0, T, cfg), far & (np.arange(n) != n - 1))
     assert np.array_equal(data.out_of_reach(2, T, cfg), far)
+
+
+@pytest.mark.parametrize("count", [1, 7, 16])
+def test_mapping_over_points_in_fixed_chunks_gives_a_map_s_outputs(monkeypatch, count):
+    """``map_points`` (chunks of ``MAP_COLUMNS`` points, the last padded) returns exactly what
+    one map over all points does, matrix outputs (the (3, 4) gated basis per point) included;
+    here with chunks of 7: one short chunk, one full, and two full plus a padded one."""
+    import forcelabel.contact_law as law_module
+
+    monkeypatch.setattr(law_module, "MAP_COLUMNS", 7)
+    law = ContactLawConfig()
+    rng = np.random.default_rng(count)
+    geometry = [rng.normal(size=(3, count)) for _ in range(4)]
+    coeff = np.abs(rng.normal(size=(4, count)))
+    for function, columns in (
+        (law_module.linear_form_function(law, "hand"), geometry),
+        (law_module.contact_force_function(law, "scene"), [coeff, *geometry]),
+    ):
+        expected = [np.asarray(out) for out in function.map(count)(*columns)]
+        got = law_module.map_points(function, *columns)
+        for e, g in zip(expected, got, strict=True):
+            assert e.shape == g.shape
+            np.testing.assert_array_equal(g, e)
