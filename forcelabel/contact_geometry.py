@@ -269,6 +269,23 @@ def sliding_push_N(object_force_W, object_scene, mu: float, law: ContactLawConfi
     return ramp[..., None] * (object_force_W - scene), speed > law.object_scene_slide_mps
 
 
+def push_reaction_sources(push_N, slides, body_mass_kg: float, object_mass_kg: float,
+                          hand_source):
+    """How a sliding object's push (:func:`sliding_push_N`: ``push_N`` (..., 3) N, ``slides``
+    (...) bool) turns the static-friction sources (NumPy or torch): ``(body_shift (..., 3),
+    hand_source (..., Co, 3))``, m/s². The feet's source ``a_com − g`` gains
+    ``push / m_body`` (the feet hold the body against the push's reaction); the hands'
+    becomes ``−push / m_object`` where the object slides (the force on the human), else stays
+    ``hand_source``."""
+    on_hand = -push_N[..., None, :] / object_mass_kg
+    condition = slides[..., None, None]
+    if isinstance(condition, np.ndarray):
+        on_hand = np.where(condition, on_hand, hand_source)
+    else:  # torch: self where condition, else the other
+        on_hand = on_hand.where(condition, hand_source)
+    return push_N / body_mass_kg, on_hand
+
+
 def _length(v):
     """(...) the Euclidean length of ``v`` (..., 3), NumPy or torch; its square root is
     kept off 0 by 1e-24 (1e-12 in ``v``'s unit) so that a torch gradient at rest is finite."""

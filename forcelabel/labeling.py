@@ -27,6 +27,7 @@ from forcelabel.contact_geometry import (
     object_scene_inputs,
     planted_ground_offset_m,
     point_gaps_m,
+    push_reaction_sources,
     scene_contact_inputs,
     sliding_push_N,
     surface_moved_out,
@@ -193,12 +194,11 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         # the feet's friction holds the body against a push the known friction fixes
         push, slides = sliding_push_N(obj_dyn.wrench_W[:, WRENCH_FORCE], stages.obj_scene_in,
                                       stages.object_scene_mu, cfg.contact_law)  # fmt: skip
-        shifted = scene_in.friction_source + push[:, None, :] / body.total_mass_kg
+        shift, on_hand = push_reaction_sources(push, slides, body.total_mass_kg,
+                                               obj_body.mass_kg, stages.hand_in.friction_source)
+        shifted = scene_in.friction_source + shift[:, None, :]
         stages.scene_in = dataclasses.replace(scene_in, friction_source=shifted)
-        hand = stages.hand_in  # the force on the human is −push where the object slides
-        on_hand = np.where(slides[:, None, None], -push[:, None, :] / obj_body.mass_kg,
-                           hand.friction_source)  # fmt: skip
-        stages.hand_in = dataclasses.replace(hand, friction_source=on_hand)
+        stages.hand_in = dataclasses.replace(stages.hand_in, friction_source=on_hand)
     stages.obj_weight_N = obj_body.mass_kg * g
     return stages
 

@@ -41,7 +41,12 @@ import torch
 from torch import nn
 
 from forcelabel.config import Config
-from forcelabel.contact_geometry import point_gaps_m, sliding_push_N, surface_moved_out
+from forcelabel.contact_geometry import (
+    point_gaps_m,
+    push_reaction_sources,
+    sliding_push_N,
+    surface_moved_out,
+)
 from forcelabel.dynamics import ROOT_FORCE, ROOT_TORQUE
 from forcelabel.torch_dyn.body import TorchBody
 from forcelabel.torch_dyn.contact import ContactForces
@@ -264,10 +269,10 @@ class DynamicLoss(nn.Module):
                     object_scene_inputs(obj_motion, points, self.scene),
                     self.object_scene_mu, self.cfg.contact_law,
                 )  # fmt: skip
-                body_source = body_source + push / self.body_mass_kg
-                on_hand = torch.where(slides[..., None, None],
-                                      -push.unsqueeze(-2) / self.object_mass_kg,
-                                      hand_in.friction_source)  # fmt: skip
+                shift, on_hand = push_reaction_sources(
+                    push, slides, self.body_mass_kg, self.object_mass_kg, hand_in.friction_source
+                )
+                body_source = body_source + shift
                 hand_in = dataclasses.replace(hand_in, friction_source=on_hand)
         scene_in = scene_contact_inputs(
             self.scene, p, p_dot, p_ddot, body_source, self.cfg.contact_law.scene_friction_source
