@@ -27,9 +27,11 @@ left); "local" rotations are the axis-angle vectors of ``root_orient`` (rest →
 
 :data:`VARIANTS` are held-out-like versions, not in the table: the same defects at other sizes
 (``lift4``, ``lift12``, ``lower8``, ``lower25``, ``hands_off6`` … ``hands_off18``,
-``hands_in5``, ``hands_in15``, ``jitter_mid`` 1 mm / 0.003 rad), one defect the table does
-not have (``slide2``: the capture sliding ±2 cm back and forth over the scene, skating feet,
-:func:`slide`) and several at once (``*_jit``: one defect then ``jitter_lo``; ``all_off``:
+``hands_in5``, ``hands_in15``, ``hands_in10_off12``: the left palm 10 mm in, the right 12 mm
+off, ``jitter_mid`` 1 mm / 0.003 rad), two defects the table does not have (``slide2``: the
+capture sliding ±2 cm back and forth over the scene, skating feet, :func:`slide`;
+``grasp_slide8``: the object sliding ±8 mm in and out of the grasp, :func:`slide_in_grasp`)
+and several at once (``*_jit``: one defect then ``jitter_lo``; ``all_off``:
 the default body, 8 mm up, palms 12 mm off, ``jitter_lo``; ``all_in``: the default body,
 15 mm down, palms 10 mm in, ``jitter_lo``).
 """
@@ -57,6 +59,9 @@ LOWER_M = 0.015
 SLIDE_M, SLIDE_PERIOD_S = 0.02, 4.0
 """``slide2`` (a variant): the capture slides back and forth by this much (m) with this
 period (s) along world x (y: 0.7 × the frequency)."""
+GRASP_SLIDE_M, GRASP_SLIDE_PERIOD_S = 0.008, 3.0
+"""``grasp_slide8`` (a variant): the object slides this far (m) in and out of the grasp with
+this period (s) (:func:`slide_in_grasp`)."""
 HANDS_OFF_M = 0.012
 """``hands_off12``: the grasped faces move this far away from the palms, m."""
 HANDS_IN_M = 0.010
@@ -307,13 +312,13 @@ def palm_points_object_frame(seq_arrays: dict) -> np.ndarray:
     return out
 
 
-def grasped_faces(seq_arrays: dict) -> dict[int, np.ndarray]:
-    """The flat faces the palms touch: ``{triangle index: its coplanar group}`` per grasped
-    face, one entry per distinct face.
+def grasped_faces_by_palm(seq_arrays: dict) -> dict[str, tuple[int, np.ndarray]]:
+    """Per palm of :data:`PALM_POINTS` that grasps the object: ``(triangle index, its
+    coplanar group)`` of the flat face it touches.
 
     Per frame and palm, the triangle nearest the palm point, counted when within
     :data:`GRASP_DISTANCE_M` of the surface; each palm's most frequent triangle stands for its
-    face (palms that never come near the object grasp nothing).
+    face (palms that never come near the object grasp nothing and have no entry).
     """
     from forcelabel.geometry.mesh import closest_point_on_triangles
 
@@ -324,26 +329,27 @@ def grasped_faces(seq_arrays: dict) -> dict[int, np.ndarray]:
     ab, ac = verts[faces[:, 1]] - a, verts[faces[:, 2]] - a
     dots = (np.einsum("fi,fi->f", ab, ab), np.einsum("fi,fi->f", ab, ac))
     dots += (np.einsum("fi,fi->f", ac, ac),)
-    out: dict[int, np.ndarray] = {}
+    out: dict[str, tuple[int, np.ndarray]] = {}
     reach = GRASP_DISTANCE_M / float(np.median(scale))
-    for palm in palm_points_object_frame(seq_arrays):  # (T, 3)
+    for name, palm in zip(PALM_POINTS, palm_points_object_frame(seq_arrays)):  # (T, 3)
         x, _ = closest_point_on_triangles(palm[:, None, :], a, ab, ac, *dots)
         dist = np.linalg.norm(x - palm[:, None, :], axis=-1)  # (T, F)
         nearest = np.argmin(dist, axis=1)
         near = dist[np.arange(len(palm)), nearest] < reach
-        if not near.any():
-            continue
-        face = Counter(nearest[near].tolist()).most_common(1)[0][0]
-        group = coplanar_faces(verts, faces, face)
-        if not any(np.array_equal(group, g) for g in out.values()):
-            out[int(face)] = group
+        if near.any():
+            face = int(Counter(nearest[near].tolist()).most_common(1)[0][0])
+            out[name] = (face, coplanar_faces(verts, faces, face))
     return out
 
 
-def move_grasped_faces(seq_arrays: dict, outward_m: float) -> dict:
-    """The object mesh with every grasped flat face (:func:`grasped_faces`) moved along its
-    outward normal by ``outward_m`` (m in the world, i.e. ``outward_m / s`` in mesh units;
-    > 0 grows the object into the palms, < 0 shrinks it away from them).
+def move_grasped_faces(
+    seq_arrays: dict, outward_m: float, right_outward_m: float | None = None
+) -> dict:
+    """The object mesh with every grasped flat face (:func:`grasped_faces_by_palm`) moved
+    along its outward normal by ``outward_m`` (m in the world, i.e. ``outward_m / s`` in mesh
+    units; > 0 grows the object into the palms, < 0 shrinks it away from them); the right
+    palm's face by ``right_outward_m`` when given (one palm in, the other off; a face both
+    palms grasp moves once, by the left palm's amount).
 
     Only the grasped faces' vertices move (for a box: the side shortens or lengthens, the
     adjacent faces stretch), so the object's pose, ``obj_mass``, ``obj_com`` and
@@ -366,10 +372,15 @@ def move_grasped_faces(seq_arrays: dict, outward_m: float) -> dict:
         a.setdefault("obj_inertia", body.inertia_kgm2)
     scale = float(np.median(np.asarray(a.get("obj_scale", 1.0), float)))
     normals, _ = _face_planes(verts, faces)
+    amounts = {"right_palm": outward_m if right_outward_m is None else right_outward_m}
     shift = np.zeros_like(verts)
-    for face, group in grasped_faces(seq_arrays).items():
+    moved: list[np.ndarray] = []
+    for palm, (face, group) in grasped_faces_by_palm(seq_arrays).items():
+        if any(np.array_equal(group, g) for g in moved):
+            continue
+        moved.append(group)
         for v in np.unique(faces[group]):
-            shift[v] += normals[face] * outward_m / scale
+            shift[v] += normals[face] * amounts.get(palm, outward_m) / scale
     a["obj_verts"] = verts + shift
     return a
 
@@ -384,6 +395,31 @@ def hands_in10(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict
     """The grasped faces 10 mm into the palms (:data:`HANDS_IN_M`, the object grown there;
     :func:`move_grasped_faces`)."""
     return move_grasped_faces(seq_arrays, HANDS_IN_M)
+
+
+def slide_in_grasp(
+    seq_arrays: dict, amp_m: float = GRASP_SLIDE_M, period_s: float = GRASP_SLIDE_PERIOD_S
+) -> dict:
+    """The object slid back and forth in the grasp, the body as given: ``obj_trans`` moved by
+    ``amp_m sin(2π t / P)`` (``P = period_s``) along the world normal of the left palm's
+    grasped face (the right's when only it grasps), so one palm goes into the object while
+    the other comes off it, as when object and hands are registered with a drift between
+    them; the given object gains at most ``(2π / P)² amp_m`` (0.035 m/s² at the defaults) of
+    acceleration the truth does not have. Unchanged when no palm grasps the object."""
+    a = _copy(seq_arrays)
+    if not _has_object(a):
+        return a
+    grasps = grasped_faces_by_palm(a)
+    if not grasps:
+        return a
+    face = next(iter(grasps.values()))[0]  # PALM_POINTS order: the left palm's first
+    normals, _ = _face_planes(np.asarray(a["obj_verts"], float), np.asarray(a["obj_faces"]))
+    normal_W = np.asarray(a["obj_rot"], float) @ normals[face]  # (T, 3)
+    t = np.arange(len(normal_W)) / float(a["fps"])
+    a["obj_trans"] = np.asarray(a["obj_trans"], float) + (
+        amp_m * np.sin(2.0 * np.pi * t / period_s)
+    )[:, None] * normal_W
+    return a
 
 
 # --------------------------------------------------------------------------------------------
@@ -480,6 +516,10 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "hands_off18": _faces_moved(-0.018),
     "hands_in5": _faces_moved(0.005),
     "hands_in15": _faces_moved(0.015),
+    "hands_in10_off12": lambda seq_arrays, rng=None: move_grasped_faces(
+        seq_arrays, HANDS_IN_M, -HANDS_OFF_M
+    ),
+    "grasp_slide8": lambda seq_arrays, rng=None: slide_in_grasp(seq_arrays),
     "jitter_mid": lambda seq_arrays, rng: jitter(seq_arrays, rng, 0.001, 0.003),
     "default_body_jit": _then(default_body, jitter_lo),
     "body_off_jit": _then(body_off, jitter_lo),
@@ -489,12 +529,13 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "hands_in10_jit": _then(hands_in10, jitter_lo),
     "slide2": lambda seq_arrays, rng=None: slide(seq_arrays),
     "slide2_jit": _then(lambda seq_arrays, rng=None: slide(seq_arrays), jitter_lo),
+    "grasp_slide8_jit": _then(lambda seq_arrays, rng=None: slide_in_grasp(seq_arrays), jitter_lo),
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
 }
 """Held-out-like perturbations (other sizes, several at once; see the module docstring):
 ``python -m pipelines.validate --perturb variants``."""
-_HANDS = ("hands_off", "hands_in", "all_")
+_HANDS = ("hands_off", "hands_in", "grasp_", "all_")
 NEEDS_OBJECT = frozenset(n for n in (*PERTURBATIONS, *VARIANTS) if n.startswith(_HANDS))
 """Perturbations that apply only to sequences with an object."""
 NOISY = frozenset(

@@ -121,6 +121,48 @@ def test_hands_perturbations_move_the_touched_face(name, outward):
         np.testing.assert_array_equal(out[key], arrays[key])
 
 
+def with_box_at_right_palm(num_frames: int = 20) -> dict:
+    """:func:`with_box_at_left_palm`'s cube, its +x face centre at the right palm instead."""
+    arrays = with_box_at_left_palm(num_frames)
+    arrays["obj_trans"] = np.zeros((num_frames, 3))
+    palm = P.palm_points_object_frame(arrays)[1]
+    arrays["obj_trans"] = palm - np.array([HALF_M, 0.0, 0.0])
+    return arrays
+
+
+def test_each_palm_s_face_moves_by_its_own_amount():
+    # hands_in10_off12: the left palm's face 10 mm into it, the right palm's 12 mm away
+    perturb = P.VARIANTS["hands_in10_off12"]
+    for arrays, palm, side, outward in (
+        (with_box_at_left_palm(), 0, -1, 0.010), (with_box_at_right_palm(), 1, 1, -0.012)
+    ):  # fmt: skip
+        out = perturb(arrays, np.random.default_rng(0))
+        verts0, verts1 = arrays["obj_verts"], out["obj_verts"]
+        touched = side * verts0[:, 0] > 0
+        np.testing.assert_allclose(verts1[touched] - verts0[touched], [[side * outward, 0, 0]] * 4)
+        np.testing.assert_array_equal(verts1[~touched], verts0[~touched])
+        inside = side * (verts1[touched][0, 0] - P.palm_points_object_frame(out)[palm][:, 0])
+        np.testing.assert_allclose(inside, outward, atol=1e-9)  # > 0: the palm is inside
+
+
+def test_slide_in_grasp_moves_the_object_along_the_grasped_face_s_normal():
+    arrays = with_box_at_left_palm(num_frames=91)  # 3 s at 30 fps: one whole period
+    out = P.slide_in_grasp(arrays)
+    offset = out["obj_trans"] - arrays["obj_trans"]
+    np.testing.assert_allclose(offset[:, 1:], 0.0, atol=1e-12)  # along the −x face's normal
+    t = np.arange(91) / float(arrays["fps"])
+    expected = -P.GRASP_SLIDE_M * np.sin(2 * np.pi * t / P.GRASP_SLIDE_PERIOD_S)
+    np.testing.assert_allclose(offset[:, 0], expected, atol=1e-12)
+    # the palm goes 8 mm into the box and 8 mm off it; the body and the mesh stay
+    depth = P.palm_points_object_frame(out)[0][:, 0] + HALF_M
+    assert depth.max() == pytest.approx(P.GRASP_SLIDE_M, abs=2e-4)
+    assert depth.min() == pytest.approx(-P.GRASP_SLIDE_M, abs=2e-4)
+    for key in ("obj_verts", "obj_rot", "root_pos", "pose_body"):
+        np.testing.assert_array_equal(out[key], arrays[key])
+    assert {"grasp_slide8", "grasp_slide8_jit", "hands_in10_off12"} <= P.NEEDS_OBJECT
+    assert "grasp_slide8_jit" in P.NOISY and "grasp_slide8" not in P.NOISY
+
+
 def test_default_body_removes_the_body_and_candidate_keys():
     arrays = random_smooth_motion(5)
     arrays.update(segment_arrays())
