@@ -501,6 +501,22 @@ def _shifted(dz_m: float):
     return lambda seq_arrays, rng=None: shift_up(seq_arrays, dz_m)
 
 
+def slide2(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """:func:`slide` at its defaults (±2 cm, period 4 s)."""
+    return slide(seq_arrays)
+
+
+def grasp_slide8(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """:func:`slide_in_grasp` at its defaults (±8 mm, period 3 s)."""
+    return slide_in_grasp(seq_arrays)
+
+
+def hands_in10_off12(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """The left palm's grasped face 10 mm into it, the right palm's 12 mm away from it
+    (:func:`move_grasped_faces`)."""
+    return move_grasped_faces(seq_arrays, HANDS_IN_M, -HANDS_OFF_M)
+
+
 def _faces_moved(outward_m: float):
     return lambda seq_arrays, rng=None: move_grasped_faces(seq_arrays, outward_m)
 
@@ -516,10 +532,8 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "hands_off18": _faces_moved(-0.018),
     "hands_in5": _faces_moved(0.005),
     "hands_in15": _faces_moved(0.015),
-    "hands_in10_off12": lambda seq_arrays, rng=None: move_grasped_faces(
-        seq_arrays, HANDS_IN_M, -HANDS_OFF_M
-    ),
-    "grasp_slide8": lambda seq_arrays, rng=None: slide_in_grasp(seq_arrays),
+    "hands_in10_off12": hands_in10_off12,
+    "grasp_slide8": grasp_slide8,
     "jitter_mid": lambda seq_arrays, rng: jitter(seq_arrays, rng, 0.001, 0.003),
     "default_body_jit": _then(default_body, jitter_lo),
     "body_off_jit": _then(body_off, jitter_lo),
@@ -527,9 +541,9 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "lower15_jit": _then(lower15, jitter_lo),
     "hands_off12_jit": _then(hands_off12, jitter_lo),
     "hands_in10_jit": _then(hands_in10, jitter_lo),
-    "slide2": lambda seq_arrays, rng=None: slide(seq_arrays),
-    "slide2_jit": _then(lambda seq_arrays, rng=None: slide(seq_arrays), jitter_lo),
-    "grasp_slide8_jit": _then(lambda seq_arrays, rng=None: slide_in_grasp(seq_arrays), jitter_lo),
+    "slide2": slide2,
+    "slide2_jit": _then(slide2, jitter_lo),
+    "grasp_slide8_jit": _then(grasp_slide8, jitter_lo),
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
 }
