@@ -141,6 +141,11 @@ def cmd_solve(args) -> int:
         f"  contact      max normal force {q['max_normal_force_N']:.0f} N, "
         f"{100 * q['contact_frame_share']:.0f} % of frames with contact"
     )
+    if q.get("hand_squeeze_ratio_max") is not None:
+        print(
+            f"  hands        summed normal force max {q['hand_squeeze_N_max']:.0f} N, "
+            f"{q['hand_squeeze_ratio_max']:.2f} × the squeeze limit 3 m (g + |a|) + 20 N"
+        )
     if labels.meta.get("object_scene_mu") is not None:
         print(
             f"  friction     object on the scene: Coulomb μ {labels.meta['object_scene_mu']:g} "

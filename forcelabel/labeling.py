@@ -70,6 +70,22 @@ CONTACT_THRESHOLD_FRACTION = 0.01
 """A frame "has contact" when some point's normal force exceeds this fraction of body weight."""
 QUALITY_MEDIAN_ROOT_FORCE = 0.01
 """Pass/fail threshold: median root residual force, fraction of body weight (physics.md §6)."""
+SQUEEZE_FACTOR, SQUEEZE_MARGIN_N = 3.0, 20.0
+"""Issue #8's squeeze limit per frame: the hands' summed normal force on the object (N) at
+most ``SQUEEZE_FACTOR · m_o (g + ‖a_o‖) + SQUEEZE_MARGIN_N`` (m_o kg, a_o the object's COM
+acceleration, m/s², world): three times what carrying it needs, and a firm grip."""
+
+
+def hand_squeeze(
+    hand_normal_N: np.ndarray, obj_mass_kg: float, obj_acc_W: np.ndarray, g: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(squeeze, limit)``, each (T,) N: the hand points' summed compressive normal force
+    on the object (``hand_normal_N`` (T, C), N; pulls count as 0) and the squeeze limit of
+    :data:`SQUEEZE_FACTOR` for an object of ``obj_mass_kg`` accelerating at ``obj_acc_W``
+    (T, 3) m/s² under gravity ``g`` (m/s²)."""
+    squeeze = np.maximum(np.asarray(hand_normal_N, dtype=float), 0.0).sum(axis=1)
+    speed_up = np.linalg.norm(np.asarray(obj_acc_W, dtype=float), axis=1)
+    return squeeze, SQUEEZE_FACTOR * obj_mass_kg * (g + speed_up) + SQUEEZE_MARGIN_N
 
 
 @dataclass
@@ -272,6 +288,8 @@ def _assemble(
         residual_obj = data.object_residual(np.concatenate(law_forces, axis=1))
         points_o, names_o = st.hand_in.points_W, st.hand_in.names
         normals.append(normal_o)
+        g = float(np.linalg.norm(seq.gravity_mps2))
+        squeeze = hand_squeeze(normal_o, st.obj_body.mass_kg, st.obj_dyn.acom_W, g)
         arrays.update(
             obj_scene_force=lambda_obj_s.sum(axis=1),
             A_obj=A_obj,
@@ -284,6 +302,7 @@ def _assemble(
         B, lambda_o = np.zeros((T, Co, 4)), np.zeros((T, Co, 3))
         residual_obj = np.zeros((T, 6))
         points_o, names_o = np.zeros((T, Co, 3)), st.body.hand_points.names
+        squeeze = None
     tau = st.dyn.tau_id - generalized  # joints: the torques; root: what no contact explains
     misfit = None
     if result.forces_N is not None:  # the forces the solve settled, against the law's at A, B
@@ -315,6 +334,7 @@ def _assemble(
         result,
         wall_s,
         T,
+        squeeze,
     )
     meta = {
         "forcelabel_version": __version__,
@@ -357,8 +377,10 @@ def quality_summary(
     result: SolveResult,
     wall_s: float,
     num_frames: int,
+    squeeze=None,
 ) -> dict:
-    """Per-sequence quality figures (physics.md §6), JSON-ready."""
+    """Per-sequence quality figures (physics.md §6), JSON-ready; ``squeeze``: the hands'
+    ``(squeeze, limit)`` on the object (:func:`hand_squeeze`), None without one."""
     f_root = np.linalg.norm(residual_root[:, WRENCH_FORCE], axis=1)
     t_root = np.linalg.norm(residual_root[:, WRENCH_TORQUE], axis=1)
     f_obj = np.linalg.norm(residual_obj[:, WRENCH_FORCE], axis=1)
@@ -381,6 +403,10 @@ def quality_summary(
         "contact_frame_share": float(
             np.mean((normal_N > CONTACT_THRESHOLD_FRACTION * weight).any(axis=1))
         ),
+        "hand_squeeze_N_max": None if squeeze is None else float(squeeze[0].max()),
+        "hand_squeeze_ratio_max": None
+        if squeeze is None
+        else float((squeeze[0] / squeeze[1]).max()),
         "passed": bool(result.converged and median_root <= QUALITY_MEDIAN_ROOT_FORCE),
         "pass_rule": "converged and median root residual force <= "
         f"{100 * QUALITY_MEDIAN_ROOT_FORCE:g} % body weight",

@@ -72,6 +72,7 @@ import numpy as np
 
 from forcelabel.contact_points import point_joint
 from forcelabel.errors import describe_exception
+from forcelabel.labeling import hand_squeeze
 from forcelabel.layout import (
     FOOT_JOINTS,
     NUM_BODY_JOINTS,
@@ -142,8 +143,6 @@ is more than this above the (calibrated) ground in the labelled kinematics: the 
 buffer ``d0``. Closer, a hovering foot and a touching one differ by less than a capture's
 height error (scenario b's foot bounces 0.2–0.9 mm above the floor for 6 frames after it
 first touches down) and the load between the feet is the force criterion's choice."""
-SQUEEZE_FACTOR, SQUEEZE_MARGIN_N = 3.0, 20.0
-"""Squeeze limit per frame: ``SQUEEZE_FACTOR · m_o (g + ‖a_o‖) + SQUEEZE_MARGIN_N``."""
 
 
 FRICTION_CASES = {"mu_known": ("clean", 1.0), "mu_known_jitter_lo": ("jitter_lo", 1.0),
@@ -289,11 +288,9 @@ def compare(labels: dict, truth: dict, stages=None) -> dict:
         if "hand_rmse_pct_obj" in out and "hand_floor_pct_obj" in out:
             out["hand_excess_pct_obj"] = out["hand_rmse_pct_obj"] - out["hand_floor_pct_obj"]
         if stages.hand_in is not None and "obj_mass" in truth:
-            m_o = float(truth["obj_mass"])
             acc = truth["box_acc"] if "box_acc" in truth else stages.obj_dyn.acom_W
-            limit = SQUEEZE_FACTOR * m_o * (g + np.linalg.norm(acc, axis=1)) + SQUEEZE_MARGIN_N
             normal = np.einsum("tci,tci->tc", labels["lambda_o"], stages.hand_in.normal)
-            squeeze = np.maximum(normal, 0.0).sum(axis=1)
+            squeeze, limit = hand_squeeze(normal, float(truth["obj_mass"]), acc, g)
             out["hand_normal_max_N"] = float(squeeze[sl].max())
             out["squeeze_ratio"] = float((squeeze / limit)[sl].max())
     return out

@@ -150,3 +150,32 @@ def test_fresh_simulation_reproduces_the_bundled_sequence(items):
     assert sorted(truth.files) == sorted(run.truth), hint
     for key in ("ground_force", "object_force", "joint_torque", "joint_pos"):
         np.testing.assert_allclose(truth[key], run.truth[key], rtol=1e-5, atol=1e-4, err_msg=hint)
+
+
+def test_quality_reports_the_hands_squeeze_against_issue_8s_limit(items):
+    """The carried box (c) and the pushed one (d): the quality's largest summed hand normal
+    force over ``3 m (g + |a|) + 20 N`` is the one the labels' hand forces make (each point's
+    force along the object's outward normal there), and below 1: no squeeze. The box resting
+    beside the person (a) is not touched: 0 (below 1e-6)."""
+    from forcelabel.config import Config
+    from forcelabel.labeling import SQUEEZE_FACTOR, label_sequence, prepare_stages
+
+    for it, spec in zip(items, sample.SEQUENCES):
+        if it.name not in ("sub1_smallbox_000", "sub1_largebox_001", "sub2_smallbox_003"):
+            continue
+        seq = validate_sequence(it.arrays, it.source)
+        labels = label_sequence(seq)
+        quality = labels.quality
+        stages = prepare_stages(seq, Config(), None)
+        normal = np.einsum("tci,tci->tc", labels.arrays["lambda_o"], stages.hand_in.normal)
+        squeeze = np.maximum(normal, 0.0).sum(axis=1)
+        g = float(np.linalg.norm(seq.gravity_mps2))
+        speed_up = np.linalg.norm(stages.obj_dyn.acom_W, axis=1)
+        limit = SQUEEZE_FACTOR * seq.obj.mass_kg * (g + speed_up) + 20.0
+        assert quality["hand_squeeze_N_max"] == pytest.approx(squeeze.max(), rel=1e-9, abs=1e-9)
+        ratio = quality["hand_squeeze_ratio_max"]
+        assert ratio == pytest.approx((squeeze / limit).max(), rel=1e-9, abs=1e-12)
+        if spec.scenario == "a":
+            assert ratio < 1e-6
+        else:
+            assert 0.0 < ratio < 1.0, it.name

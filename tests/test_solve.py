@@ -291,3 +291,16 @@ def test_ground_offset_only_from_planted_points_within_the_limit():
     assert planted_ground_offset_m(points, moving, 0.0, 0.02) == 0.0  # beyond the limit
     assert planted_ground_offset_m(points, moving + 1.0, 0.0, 0.02) == 0.0  # nothing slow
     assert planted_ground_offset_m(points, still, 0.01, 0.02) == pytest.approx(-0.006)
+
+
+def test_hand_squeeze_sums_the_pushes_and_scales_the_limit_with_the_object():
+    """Issue #8's squeeze limit by hand: pushes of 10 and 5 N and a 3 N pull (counted as 0)
+    make 15 N; a 2 kg object at rest under 9.81 m/s² allows 3 · 2 · 9.81 + 20 = 78.86 N,
+    accelerating at 5 m/s² 3 · 2 · 14.81 + 20 = 108.86 N."""
+    from forcelabel.labeling import hand_squeeze
+
+    normal = np.array([[10.0, 5.0, -3.0], [0.0, 0.0, 0.0]])
+    acc = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 4.0]])
+    squeeze, limit = hand_squeeze(normal, 2.0, acc, 9.81)
+    np.testing.assert_allclose(squeeze, [15.0, 0.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(limit, [78.86, 108.86], rtol=0, atol=1e-9)
