@@ -84,8 +84,8 @@ def hand_squeeze(
     :data:`SQUEEZE_FACTOR` for an object of ``obj_mass_kg`` accelerating at ``obj_acc_W``
     (T, 3) m/s² under gravity ``g`` (m/s²)."""
     squeeze = np.maximum(np.asarray(hand_normal_N, dtype=float), 0.0).sum(axis=1)
-    speed_up = np.linalg.norm(np.asarray(obj_acc_W, dtype=float), axis=1)
-    return squeeze, SQUEEZE_FACTOR * obj_mass_kg * (g + speed_up) + SQUEEZE_MARGIN_N
+    acc_norm = np.linalg.norm(np.asarray(obj_acc_W, dtype=float), axis=1)
+    return squeeze, SQUEEZE_FACTOR * obj_mass_kg * (g + acc_norm) + SQUEEZE_MARGIN_N
 
 
 @dataclass

@@ -170,8 +170,8 @@ def test_quality_reports_the_hands_squeeze_against_issue_8s_limit(items):
         normal = np.einsum("tci,tci->tc", labels.arrays["lambda_o"], stages.hand_in.normal)
         squeeze = np.maximum(normal, 0.0).sum(axis=1)
         g = float(np.linalg.norm(seq.gravity_mps2))
-        speed_up = np.linalg.norm(stages.obj_dyn.acom_W, axis=1)
-        limit = SQUEEZE_FACTOR * seq.obj.mass_kg * (g + speed_up) + 20.0
+        acc_norm = np.linalg.norm(stages.obj_dyn.acom_W, axis=1)
+        limit = SQUEEZE_FACTOR * seq.obj.mass_kg * (g + acc_norm) + 20.0
         assert quality["hand_squeeze_N_max"] == pytest.approx(squeeze.max(), rel=1e-9, abs=1e-9)
         ratio = quality["hand_squeeze_ratio_max"]
         assert ratio == pytest.approx((squeeze / limit).max(), rel=1e-9, abs=1e-12)
