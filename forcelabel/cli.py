@@ -154,6 +154,13 @@ def cmd_solve(args) -> int:
     offset_mm = 1000 * labels.meta["ground_offset_m"]
     if abs(offset_mm) >= 1.0:
         print(f"  ground       moved {offset_mm:+.1f} mm to where the planted points rest")
+    offsets = labels.arrays.get("scene_offset_m")
+    if offsets is not None and (offsets >= 1e-3).any():
+        moved = [(str(n), 1000 * offsets[:, c].max(), (offsets[:, c] >= 1e-3).mean())
+                 for c, n in enumerate(labels.arrays["names_s"]) if offsets[:, c].max() >= 1e-3]
+        print(f"  resting      scene moved out to {len(moved)} floating planted point(s): "
+              + ", ".join(f"{n} {mm:.1f} mm ({100 * share:.0f} %)" for n, mm, share in moved[:4])
+              + (", …" if len(moved) > 4 else ""))  # fmt: skip
     for side, gap_m in (labels.meta.get("hand_offset_m") or {}).items():
         if 1000 * gap_m >= 1.0:
             print(f"  {side + ' hand':12s} object surface moved {1000 * gap_m:.1f} mm out to it")

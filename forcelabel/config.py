@@ -290,9 +290,10 @@ class ContactLawConfig:
     d0_m : contact buffer: the spring's rest offset above the surface and the distance gate's
         centre, m. A point floating more than ``d0`` above a surface it rests on cannot carry
         weight (the spring would pull). A constant float over the ground is calibrated away
-        (``ground_calibration_m``); raise ``d0`` for captures whose contact heights wander by
-        more than it from frame to frame. 5 mm: less force on a lifted foot than 10 mm, and
-        better torques (docs/decisions.md#contact-buffer).
+        (``ground_calibration_m``), and so is a planted foot or seat part floating by up
+        to 15 mm in a frame (``rest_calibration_m``); raise ``d0`` for captures whose
+        contact heights wander by more than it while the part moves. 5 mm: less force on a
+        lifted foot than 10 mm, and better torques (docs/decisions.md#contact-buffer).
     d1_m : penetration depth at which the deep-penetration gate is half closed, m.
     alpha_per_m : sharpness of the distance gate, 1/m; 500 → the gate goes from 0.99 to 0.01
         over 2 cm around ``d0``.
@@ -333,6 +334,16 @@ class ContactLawConfig:
         moved out by the gap (a capture's hand pose or object mesh off by it). A hand floating
         more than ``d0`` off a carried box can push on it only through the gate's tail, and
         18 mm off it could not hold it (docs/decisions.md#hand-calibration).
+    rest_calibration_m : the most the scene's surface is moved out to a body part resting on
+        it, per part and frame, m (:func:`forcelabel.contact_geometry.resting_gaps_m`; 0 turns
+        it off). After the ground calibration, a foot, the buttocks or a thigh that floats
+        above the scene while planted (slower than ``v0``) is given its lowest point at
+        ``[solver] touch_tolerance_m``, its other points moved alike; the move fades out
+        between this and twice it. A capture whose contacts drift by a few mm each on its own
+        (a floor plane registered 2° off, joint errors that wander) otherwise left a floating
+        foot unable to carry the body: the weight went unexplained or through a squeeze of a
+        carried object (docs/decisions.md#rest-calibration). A foot held still above the
+        floor within this is loaded like one resting on it.
     object_scene_mu : a known Coulomb friction coefficient between the object and the static
         scene (dimensionless, ≥ 0; None: unknown, the default). A sequence's own
         ``obj_scene_friction`` wins over it. Given, the object–scene points obey Coulomb's
@@ -373,6 +384,7 @@ class ContactLawConfig:
     scene_friction_source: str = "required_force"
     ground_calibration_m: float = 0.02
     hand_calibration_m: float = 0.02
+    rest_calibration_m: float = 0.015
     object_scene_mu: float | None = None
     object_scene_slide_mps: float = 0.01
 
@@ -402,7 +414,7 @@ class ContactLawConfig:
         if mu is not None and not (isinstance(mu, (int, float)) and np.isfinite(mu) and mu >= 0):
             raise ValueError(f"contact law: object_scene_mu must be a number >= 0, got {mu!r}")
         for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m", "hand_calibration_m",
-                     "object_scene_slide_mps"):  # fmt: skip
+                     "rest_calibration_m", "object_scene_slide_mps"):  # fmt: skip
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 

@@ -214,6 +214,57 @@ def grasp_gap_m(
     return gaps
 
 
+RESTING_PARTS = ("foot", "seat")
+"""Parts (:func:`forcelabel.layout.part_of_joint`) whose points the rest calibration moves the
+scene out to (:func:`resting_gaps_m`): soles, buttocks and thighs; not hands or the back,
+which hover near a table or a backrest as often as they lean on one."""
+
+
+def resting_groups(parts, sides) -> np.ndarray:
+    """(C,) int: the rest calibration's group of each scene point, one per part of
+    :data:`RESTING_PARTS` and side (``parts``, ``sides`` (C,), as
+    :class:`forcelabel.contact_points.ContactPoints` gives them: a foot, the buttocks, a
+    thigh); −1 for the others."""
+    keys = [(part, side) if part in RESTING_PARTS else None for part, side in zip(parts, sides)]
+    known = list(dict.fromkeys(k for k in keys if k is not None))
+    return np.array([known.index(k) if k is not None else -1 for k in keys], dtype=np.int64)
+
+
+def resting_gaps_m(
+    scene_in: ContactInputs, groups: np.ndarray, tolerance_m: float, limit_m: float,
+    v0_mps: float,
+) -> np.ndarray:  # fmt: skip
+    """(T, C) m: per frame, how far the scene's surface is moved out to each point, where its
+    body part rests on the scene but floats above it in the capture: the rest calibration.
+
+    Per group of :func:`resting_groups` (``groups`` (C,)) and frame, ``u`` is its lowest
+    point's signed distance minus ``tolerance_m`` (the solver's touch tolerance); the gap is
+    ``u`` where ``0 < u ≤ limit_m``, fading linearly to 0 at ``2 limit_m`` (the moved
+    distance stays continuous and increasing in the measured one), times how planted the part
+    is: 1 while that point moves slower than ``v0_mps`` (the law's sliding speed; its whole
+    velocity, so a foot being lifted is not planted from about 0.5 mm up), 0 from twice it,
+    linearly between. Every point of the group gets its gap (a sole moves as one). So a
+    planted part that floats up to ``limit_m`` rests at the touch tolerance. 0 for points in
+    no group and with ``limit_m`` = 0.
+    """
+    d = scene_in.signed_distance_m
+    T = d.shape[0]
+    gaps = np.zeros(d.shape)
+    if limit_m <= 0:
+        return gaps
+    frames = np.arange(T)
+    groups = np.asarray(groups)
+    for g in np.unique(groups[groups >= 0]):
+        idx = np.flatnonzero(groups == g)
+        low = idx[np.argmin(d[:, idx], axis=1)]
+        u = d[frames, low] - tolerance_m
+        speed = np.linalg.norm(scene_in.v_rel_mps[frames, low], axis=1)
+        planted = np.clip(2.0 - speed / max(v0_mps, 1e-9), 0.0, 1.0)
+        fade = np.clip(2.0 - u / limit_m, 0.0, 1.0)
+        gaps[:, idx] = (np.where(u > 0, u * fade, 0.0) * planted)[:, None]
+    return gaps
+
+
 def point_gaps_m(gaps_m: dict | None, sides) -> np.ndarray:
     """(C,) m, each point's hand's gap from :func:`grasp_gap_m` (``gaps_m``, None: none) by
     the points' ``sides``; 0 for a point on no hand that has one."""
@@ -222,10 +273,11 @@ def point_gaps_m(gaps_m: dict | None, sides) -> np.ndarray:
 
 def surface_moved_out(inputs, gap_m):
     """``inputs`` (these :class:`ContactInputs` or their torch twin) with the surface moved
-    ``gap_m`` (C,) m (an array of the same kind) out along its normal at each point:
-    ``x + g n``, ``p̃ − g n``, ``d − g``. The velocity ``ṗ̃`` stays (a rotating object's
-    material velocity there changes by ``ω × g n``: 1 cm/s at 0.5 rad/s and 2 cm)."""
-    shift = inputs.normal * gap_m[:, None]
+    ``gap_m`` m (an array of the same kind, (C,) or per frame (T, C)) out along its normal at
+    each point: ``x + g n``, ``p̃ − g n``, ``d − g``. The velocity ``ṗ̃`` stays (a rotating
+    object's material velocity there changes by ``ω × g n``: 1 cm/s at 0.5 rad/s and 2 cm;
+    a per-frame gap's rate, a capture's height error, is not a motion of the surface)."""
+    shift = inputs.normal * gap_m[..., None]
     return dataclasses.replace(
         inputs,
         nearest_W=inputs.nearest_W + shift,

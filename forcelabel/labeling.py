@@ -28,6 +28,8 @@ from forcelabel.contact_geometry import (
     planted_ground_offset_m,
     point_gaps_m,
     push_reaction_sources,
+    resting_gaps_m,
+    resting_groups,
     scene_contact_inputs,
     sliding_push_N,
     surface_moved_out,
@@ -62,8 +64,9 @@ OUTPUT_KEYS = (
     "meta",
 )
 """The output contract of ``forcelabel solve`` (issue #4)."""
-EXTRA_KEYS = ("normal_force_s",)
-"""Also written: the signed normal component (T, Cs) N of each scene force (> 0 pushes)."""
+EXTRA_KEYS = ("normal_force_s", "scene_offset_m")
+"""Also written: the signed normal component (T, Cs) N of each scene force (> 0 pushes), and
+the rest calibration (T, Cs) m (:attr:`Stages.scene_offset_m`)."""
 OBJECT_SCENE_KEYS = ("obj_scene_force", "A_obj", "lambda_obj_s", "points_obj_s", "names_obj_s")
 """Written too when there is an object: its own scene-contact candidates (beyond the paper)."""
 CONTACT_THRESHOLD_FRACTION = 0.01
@@ -133,6 +136,11 @@ class Stages:
     ground_offset_m: float = 0.0
     """How far the static scene (ground plane, mesh, grid) was moved to the planted points
     (m, up > 0; :meth:`forcelabel.geometry.scene.Scene.shifted`)."""
+    scene_offset_m: np.ndarray | None = None
+    """(T, Cs) m, per frame how far the scene's surface was moved out to each scene point
+    where its part (a foot, the buttocks, a thigh) rests on the scene but floats above it (the
+    rest calibration, :func:`forcelabel.contact_geometry.resting_gaps_m`), after
+    ``ground_offset_m``."""
     hand_offset_m: dict | None = None
     """Per hand (``"left"``, ``"right"``), how far the object's surface was moved out to it,
     m (:func:`forcelabel.contact_geometry.grasp_gap_m`); None without an object."""
@@ -179,7 +187,12 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         scene = scene.shifted(offset)
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
-    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset)
+    law = cfg.contact_law
+    rest_gaps = resting_gaps_m(scene_in, resting_groups(points.part, points.side),
+                               cfg.solver.touch_tolerance_m, law.rest_calibration_m, law.v0_mps)
+    scene_in = surface_moved_out(scene_in, rest_gaps)
+    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset,
+                    scene_offset_m=rest_gaps)  # fmt: skip
     obj = seq.obj
     if obj is None:
         return stages
@@ -323,6 +336,7 @@ def _assemble(
         residual_root=tau[:, TAU_ROOT],
         residual_obj=residual_obj,
         normal_force_s=normal_s,
+        scene_offset_m=st.scene_offset_m if st.scene_offset_m is not None else np.zeros((T, Cs)),
     )
     quality = quality_summary(
         tau[:, TAU_ROOT],

@@ -26,14 +26,16 @@ left); "local" rotations are the axis-angle vectors of ``root_orient`` (rest →
 =================  ==========================================================================
 
 :data:`VARIANTS` are held-out-like versions, not in the table: the same defects at other sizes
-(``lift4``, ``lift12``, ``lower8``, ``lower25``, ``hands_off6`` … ``hands_off18``,
-``hands_in5``, ``hands_in15``, ``hands_in10_off12``: the left palm 10 mm in, the right 12 mm
-off, ``jitter_mid`` 1 mm / 0.003 rad), two defects the table does not have (``slide2``: the
-capture sliding ±2 cm back and forth over the scene, skating feet, :func:`slide`;
-``grasp_slide8``: the object sliding ±8 mm in and out of the grasp, :func:`slide_in_grasp`)
-and several at once (``*_jit``: one defect then ``jitter_lo``; ``all_off``:
-the default body, 8 mm up, palms 12 mm off, ``jitter_lo``; ``all_in``: the default body,
-15 mm down, palms 10 mm in, ``jitter_lo``).
+(``lift4``, ``lift12``, ``lower8``, ``lower25``, ``hands_off6`` … ``hands_off18``, ``hands_in5``,
+``hands_in15``, ``hands_in10_off12``: the left palm 10 mm in, the right 12 mm off, ``jitter_mid`` 1
+mm / 0.003 rad), defects the table does not have (``slide2``: the capture sliding ±2 cm back and
+forth over the scene, skating feet, :func:`slide`; ``grasp_slide8``: the object sliding ±8 mm in and
+out of the grasp, :func:`slide_in_grasp`; ``tilt2``: the capture tilted 2° sideways against the
+floor and gravity, one sole floating about 5 mm and the other sinking, :func:`tilt`; ``pose_drift``:
+capture errors that wander instead of jittering, 3 mm / 0.008 rad correlated over 0.4 s,
+:func:`drift`, the feet floating and sinking by up to about 9 mm each on its own) and several at
+once (``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
+off, ``jitter_lo``; ``all_in``: the default body, 15 mm down, palms 10 mm in, ``jitter_lo``).
 """
 
 from __future__ import annotations
@@ -62,6 +64,11 @@ period (s) along world x (y: 0.7 × the frequency)."""
 GRASP_SLIDE_M, GRASP_SLIDE_PERIOD_S = 0.008, 3.0
 """``grasp_slide8`` (a variant): the object slides this far (m) in and out of the grasp with
 this period (s) (:func:`slide_in_grasp`)."""
+TILT_RAD = np.radians(2.0)
+"""``tilt2`` (a variant): the capture's tilt against the floor and gravity, rad."""
+DRIFT = (0.003, 0.008, 0.4)
+"""``pose_drift`` (a variant): RMS of the position (m) and rotation (rad) errors, and their
+correlation time (s, the std of the Gaussian smoothing the white noise)."""
 HANDS_OFF_M = 0.012
 """``hands_off12``: the grasped faces move this far away from the palms, m."""
 HANDS_IN_M = 0.010
@@ -461,6 +468,68 @@ def jitter(seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad
     return a
 
 
+def tilt(seq_arrays: dict, angle_rad: float, axis_W=(0.0, 1.0, 0.0)) -> dict:
+    """The capture rotated by ``angle_rad`` about the horizontal world axis ``axis_W``
+    through the pelvis's mean ground point (a floor plane registered that far off): the
+    pelvis position and orientation (``root_orient`` maps rest → W, so ``R ← Q R``) and the
+    object pose; the scene and gravity stay. About y (the simulations' forward axis; the feet
+    are apart along x) one sole rises and the other sinks, by about ``angle`` × half the
+    stance width; the body also leans against gravity by the same angle, a motion the truth
+    did not have (its centre of mass about ``angle`` × 0.9 m off to one side)."""
+    a = _copy(seq_arrays)
+    Q = Rotation.from_rotvec(float(angle_rad) * np.asarray(axis_W, float))
+    key = _root_key(a)
+    pos = np.asarray(a[key], float)
+    ground = float(a.get("ground_z", 0.0))
+    centre = np.array([pos[:, 0].mean(), pos[:, 1].mean(), 0.0 if np.isnan(ground) else ground])
+    a[key] = Q.apply(pos - centre) + centre
+    a["root_orient"] = (Q * Rotation.from_rotvec(np.asarray(a["root_orient"], float))).as_rotvec()
+    if "obj_trans" in a:
+        a["obj_trans"] = Q.apply(np.asarray(a["obj_trans"], float) - centre) + centre
+        a["obj_rot"] = (Q * Rotation.from_matrix(np.asarray(a["obj_rot"], float))).as_matrix()
+    return a
+
+
+def _correlated_noise(rng, shape, rms: float, correlation_frames: float) -> np.ndarray:
+    """Gaussian noise of ``shape`` (frames first) smoothed over frames by a Gaussian of std
+    ``correlation_frames`` and rescaled to ``rms``."""
+    from scipy.ndimage import gaussian_filter1d
+
+    smooth = gaussian_filter1d(rng.normal(0.0, 1.0, shape), correlation_frames, axis=0)
+    return smooth * (rms / max(float(np.sqrt(np.mean(smooth**2))), 1e-300))
+
+
+def drift(seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad: float,
+          correlation_s: float) -> dict:  # fmt: skip
+    """Capture errors that wander: :func:`jitter`'s quantities, each component's noise
+    correlated over frames (white noise smoothed by a Gaussian of std ``correlation_s``,
+    rescaled to RMS ``sigma_m`` / ``sigma_rad``), rotations ``R ← R · exp(n)`` in their own
+    axes. Over a joint chain the errors add up: with :data:`DRIFT` the soles float and sink
+    by up to about 9 mm, each foot on its own. Draw order: pelvis position, root, joints,
+    object position, object rotation."""
+    a = _copy(seq_arrays)
+    frames = float(correlation_s) * float(a["fps"])
+    key = _root_key(a)
+    pos = np.asarray(a[key], float)
+    a[key] = pos + _correlated_noise(rng, pos.shape, sigma_m, frames)
+
+    def rotated(rotvec):
+        flat = np.asarray(rotvec, float).reshape(pos.shape[0], -1, 3)
+        noise = _correlated_noise(rng, flat.shape, sigma_rad, frames).reshape(-1, 3)
+        turned = Rotation.from_rotvec(flat.reshape(-1, 3)) * Rotation.from_rotvec(noise)
+        return turned.as_rotvec().reshape(np.shape(rotvec))
+
+    a["root_orient"] = rotated(a["root_orient"])
+    a["pose_body"] = rotated(a["pose_body"])
+    if "obj_trans" in a:
+        trans = np.asarray(a["obj_trans"], float)
+        a["obj_trans"] = trans + _correlated_noise(rng, trans.shape, sigma_m, frames)
+        noise = _correlated_noise(rng, trans.shape, sigma_rad, frames)
+        turned = Rotation.from_matrix(np.asarray(a["obj_rot"], float)) * Rotation.from_rotvec(noise)
+        a["obj_rot"] = turned.as_matrix()
+    return a
+
+
 def jitter_lo(seq_arrays: dict, rng: np.random.Generator) -> dict:
     """:func:`jitter` with 0.5 mm / 0.0015 rad (:data:`JITTER_LO`)."""
     return jitter(seq_arrays, rng, *JITTER_LO)
@@ -517,6 +586,16 @@ def hands_in10_off12(seq_arrays: dict, rng: np.random.Generator | None = None) -
     return move_grasped_faces(seq_arrays, HANDS_IN_M, -HANDS_OFF_M)
 
 
+def tilt2(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
+    """:func:`tilt` by :data:`TILT_RAD` about the world's y axis."""
+    return tilt(seq_arrays, TILT_RAD)
+
+
+def pose_drift(seq_arrays: dict, rng: np.random.Generator) -> dict:
+    """:func:`drift` at :data:`DRIFT`."""
+    return drift(seq_arrays, rng, *DRIFT)
+
+
 def _faces_moved(outward_m: float):
     return lambda seq_arrays, rng=None: move_grasped_faces(seq_arrays, outward_m)
 
@@ -544,6 +623,9 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "slide2": slide2,
     "slide2_jit": _then(slide2, jitter_lo),
     "grasp_slide8_jit": _then(grasp_slide8, jitter_lo),
+    "tilt2": tilt2,
+    "tilt2_jit": _then(tilt2, jitter_lo),
+    "pose_drift": pose_drift,
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
 }
@@ -553,7 +635,8 @@ _HANDS = ("hands_off", "hands_in", "grasp_", "all_")
 NEEDS_OBJECT = frozenset(n for n in (*PERTURBATIONS, *VARIANTS) if n.startswith(_HANDS))
 """Perturbations that apply only to sequences with an object."""
 NOISY = frozenset(
-    {"jitter_lo", "jitter_hi", "jitter_mid"} | {n for n in VARIANTS if n.endswith("_jit")}
+    {"jitter_lo", "jitter_hi", "jitter_mid", "pose_drift"}
+    | {n for n in VARIANTS if n.endswith("_jit")}
     | {"all_off", "all_in"}
 )  # fmt: skip
 """Perturbations that add noise (the validator's looser joint-torque target)."""

@@ -138,11 +138,13 @@ this factor of it (issue #8)."""
 TORQUE_TARGET = {"exact": 0.3, "jitter": 0.5, "push": 0.6}
 """Joint-torque norm RMSE over the truth's RMS norm: exact kinematics, jittered, push."""
 FOOT_OFF_CLEARANCE_M = 0.005
-"""A foot counts as off the ground (``foot``) where the truth lifts it and its lowest sole point
-is more than this above the (calibrated) ground in the labelled kinematics: the contact law's
-buffer ``d0``. Closer, a hovering foot and a touching one differ by less than a capture's
-height error (scenario b's foot bounces 0.2–0.9 mm above the floor for 6 frames after it
-first touches down) and the load between the feet is the force criterion's choice."""
+"""A foot counts as off the ground (``foot``) where the truth lifts it and its lowest sole point is
+more than this above the (calibrated) ground in the labelled kinematics, before the rest calibration
+(``[contact_law] rest_calibration_m`` moves the ground up to a floating planted foot; that foot
+still counts as lifted here): the contact law's buffer ``d0``. Closer, a hovering foot and a
+touching one differ by less than a capture's height error (scenario b's foot bounces 0.2–0.9 mm
+above the floor for 6 frames after it first touches down) and the load between the feet is the force
+criterion's choice."""
 
 
 FRICTION_CASES = {"mu_known": ("clean", 1.0), "mu_known_jitter_lo": ("jitter_lo", 1.0),
@@ -275,7 +277,10 @@ def compare(labels: dict, truth: dict, stages=None) -> dict:
         off = ~truth["foot_contact"][:, foot]
         off[:TRIM_FRAMES] = off[-TRIM_FRAMES:] = False
         if stages is not None and mask.any():  # and clear of the law's contact buffer
-            height = stages.scene_in.signed_distance_m[:, mask].min(axis=1)
+            height = stages.scene_in.signed_distance_m
+            if stages.scene_offset_m is not None:  # as captured: before the rest calibration
+                height = height + stages.scene_offset_m
+            height = height[:, mask].min(axis=1)
             off &= height > FOOT_OFF_CLEARANCE_M
         if off.any() and mask.any():
             force = np.linalg.norm(labels["lambda_s"][off][:, mask].sum(axis=1), axis=1)

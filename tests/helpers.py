@@ -76,3 +76,32 @@ def standing_files(folder, num_frames: int = 20):
     cfg = Path(folder) / "cfg.toml"
     cfg.write_text(f"[solver]\nwindow_frames = {num_frames}\nwindow_overlap = 6\n")
     return path, cfg
+
+
+def one_foot_floating(num_frames: int = 20, rise_m: float = 0.008):
+    """``(motion, soles, lowest_left_z)``: :func:`pipelines.synthetic.standing_motion` tilted
+    sideways about the right sole's mean point (a floor plane registered off) until the left
+    sole's mean point is ``rise_m`` higher; ``soles`` the scene-point indices of each foot
+    (``{"left": [...], "right": [...]}``), ``lowest_left_z`` the left sole's lowest point, m."""
+    from scipy.spatial.transform import Rotation
+
+    from forcelabel.config import Config
+    from forcelabel.contact_points import point_part
+    from forcelabel.labeling import prepare_stages
+    from pipelines.synthetic import standing_motion
+
+    motion = standing_motion(num_frames)
+    probe = prepare_stages(validate_sequence(motion, "probe"), Config(), None)
+    names = probe.scene_in.names
+    soles = {
+        side: [i for i, n in enumerate(names) if n.startswith(side + "_")
+               and point_part(n) == "foot"]
+        for side in ("left", "right")
+    }  # fmt: skip
+    p = probe.scene_in.points_W[0]
+    pivot = np.array([p[soles["right"], 0].mean(), 0.0, 0.0])
+    tilt = Rotation.from_rotvec([0.0, -rise_m / (p[soles["left"], 0].mean() - pivot[0]), 0.0])
+    motion["root_pos"] = tilt.apply(motion["root_pos"] - pivot) + pivot
+    motion["root_orient"] = (tilt * Rotation.from_rotvec(motion["root_orient"])).as_rotvec()
+    lowest_left = float((tilt.apply(p[soles["left"]] - pivot) + pivot)[:, 2].min())
+    return motion, soles, lowest_left

@@ -13,7 +13,7 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "f3d84fcb5ce4fcf4e830bef21e9dccf7f7d967e1609364bc9cf3a6205f209341"
+DEFAULT_DIGEST = "cc1bc7f5fd90885e4277b57e9b8613f70b313ee5fd68750a942982fadceef8ae"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
 changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3 and ``touch_tolerance_m``
 (defaults that change labels)."""

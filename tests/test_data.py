@@ -331,7 +331,8 @@ def test_mismatched_point_sets_are_refused(stores, cases, tmp_path):
     arrays = dict(case.labels.arrays)
     for key in ("lambda_s", "A", "points_s"):
         arrays[key] = arrays[key][:, :-1]
-    arrays["normal_force_s"] = arrays["normal_force_s"][:, :-1]
+    for key in ("normal_force_s", "scene_offset_m"):
+        arrays[key] = arrays[key][:, :-1]
     arrays["names_s"] = arrays["names_s"][:-1]
     fewer = Labels(arrays, case.labels.quality, case.labels.meta)
     other = write_shard(tmp_path / "other.h5", [("fewer", fewer, case.seq, case.info)])

@@ -123,7 +123,10 @@ def test_schema_lists_every_label_and_describes_each_dataset():
         assert all(isinstance(d, int) or d in schema["dims"] for d in spec["shape"]), key
     (group,) = schema["groups"]
     optional = {k for k, s in datasets.items() if not s["required"]}
-    assert optional == set(group["all_or_none"]) == set(OBJECT_SCENE_KEYS) | set(OBJECT_MOTION)
+    # scene_offset_m came after v1's first files: optional, so that those still read
+    assert optional - {"scene_offset_m"} == set(group["all_or_none"])
+    assert set(group["all_or_none"]) == set(OBJECT_SCENE_KEYS) | set(OBJECT_MOTION)
+    assert "scene_offset_m" in optional
     assert set(schema["root_attributes"]) >= {
         "schema",
         "schema_version",

@@ -251,3 +251,49 @@ def test_the_variants_are_the_table_s_defects_at_other_sizes_and_together():
     assert {"hands_off18", "all_off", "all_in"} <= P.NEEDS_OBJECT
     assert "lift12" not in P.NEEDS_OBJECT and "lift12" not in P.NOISY
     assert {"jitter_mid", "lift8_jit", "all_off"} <= P.NOISY
+
+
+def test_tilt_rotates_the_whole_capture_about_a_ground_point():
+    """``tilt2``: every joint, candidate point and the object rotate rigidly by 2° about the
+    world y axis through the pelvis's mean ground point (distances between them kept); the
+    scene and gravity stay."""
+    arrays = with_box_at_left_palm(10)
+    out = P.tilt2(arrays)
+    j0, p0, _ = world_joints_and_points(arrays)
+    j1, p1, _ = world_joints_and_points(out)
+    Q = Rotation.from_rotvec([0.0, P.TILT_RAD, 0.0])
+    centre = np.r_[arrays["root_pos"][:, :2].mean(axis=0), 0.0]
+    for before, after in ((j0, j1), (p0, p1)):
+        expected = Q.apply((before - centre).reshape(-1, 3)).reshape(before.shape) + centre
+        np.testing.assert_allclose(after, expected, atol=1e-9)
+    np.testing.assert_allclose(out["obj_trans"], Q.apply(arrays["obj_trans"] - centre) + centre)
+    np.testing.assert_allclose(out["obj_rot"], Q.as_matrix() @ arrays["obj_rot"], atol=1e-12)
+    assert "ground_z" not in out and "gravity" not in out or np.array_equal(
+        out.get("gravity"), arrays.get("gravity")
+    )
+
+
+def test_drift_is_correlated_noise_of_the_stated_rms():
+    """``pose_drift``: the errors have the RMS of :data:`DRIFT` (exactly: rescaled per array)
+    and wander: neighbouring frames' errors correlate (≈ exp(−1/(4 σ²)) for a Gaussian
+    smoothing of std σ = 12 frames: 0.998), unlike :func:`jitter`'s."""
+    arrays = random_smooth_motion(300, seed=4)
+    arrays.update(obj_verts=box_mesh()[0], obj_faces=box_mesh()[1],
+                  obj_rot=np.tile(np.eye(3), (300, 1, 1)), obj_trans=np.zeros((300, 3)),
+                  obj_mass=np.array(2.0))  # fmt: skip
+    out = P.perturb("pose_drift", arrays, seed=7)
+    sigma_m, sigma_rad, _ = P.DRIFT
+    errors = {
+        "root_pos": (out["root_pos"] - arrays["root_pos"], sigma_m),
+        "obj_trans": (out["obj_trans"] - arrays["obj_trans"], sigma_m),
+        "pose_body": (_rotation_noise(arrays["pose_body"], out["pose_body"]).reshape(300, -1),
+                      sigma_rad),
+    }  # fmt: skip
+    for key, (x, sigma) in errors.items():
+        assert np.sqrt(np.mean(x**2)) == pytest.approx(sigma, rel=0.05), key
+        lag1 = np.mean(x[1:] * x[:-1]) / np.mean(x**2)
+        assert lag1 > 0.99, (key, lag1)
+    jittered = P.perturb("jitter_lo", arrays, seed=7)["root_pos"] - arrays["root_pos"]
+    assert abs(np.mean(jittered[1:] * jittered[:-1]) / np.mean(jittered**2)) < 0.2
+    np.testing.assert_array_equal(P.perturb("pose_drift", arrays, seed=7)["root_pos"],
+                                  out["root_pos"])  # fmt: skip

@@ -153,3 +153,73 @@ def test_scene_shifted_and_translated_surfaces():
     np.testing.assert_array_equal(Scene([GroundPlane()]).nearest_surface(pts), [0, 0, 0, 0])
     with pytest.raises(ValueError, match="no surface"):
         Scene([]).nearest_surface(pts)
+
+
+def _foot_inputs(height_m, speed_mps):
+    """ContactInputs of two feet (2 sole points each, the second 1 cm higher) and a knee over
+    a ground plane, per frame the feet's lowest points at ``height_m`` (T,) moving along x at
+    ``speed_mps`` (T,), the right foot at the same speed and 5 cm higher."""
+    from forcelabel.contact_geometry import ContactInputs
+
+    h, v = np.asarray(height_m, float), np.asarray(speed_mps, float)
+    z = np.stack([h, h + 0.01, h + 0.05, h + 0.06, h + 0.5], axis=1)  # left ×2, right ×2, knee
+    n = len(h)
+    points = np.zeros((n, 5, 3))
+    points[..., 2] = z
+    vel = np.zeros((n, 5, 3))
+    vel[..., 0] = v[:, None]
+    normal = np.broadcast_to([0.0, 0.0, 1.0], (n, 5, 3)).copy()
+    zeros = np.zeros((n, 5, 3))
+    return ContactInputs(("a", "b", "c", "d", "knee"), points, zeros, points, normal, z, vel,
+                         zeros, None)  # fmt: skip
+
+
+PARTS = ("foot", "foot", "foot", "foot", "leg")
+SIDES = ("left", "left", "right", "right", "left")
+
+
+def test_resting_groups_are_a_foot_the_buttocks_and_a_thigh():
+    """One group per resting part and side, −1 for a hand, the back or a knee."""
+    from forcelabel.contact_geometry import resting_groups
+
+    parts = ("foot", "foot", "seat", "seat", "seat", "hand", "back", "foot", "leg")
+    sides = ("left", "left", None, None, "left", "left", None, "right", "left")
+    groups = resting_groups(parts, sides)
+    np.testing.assert_array_equal(groups, [0, 0, 1, 1, 2, -1, -1, 3, -1])
+
+
+def test_a_planted_floating_foot_is_moved_to_the_touch_tolerance():
+    """The gap is the lowest point's height less the tolerance, up to the limit, fading out to
+    twice it; a foot moving faster than v0 gets less, at 2 v0 none; every point of the foot
+    gets it; the other points stay."""
+    from forcelabel.contact_geometry import resting_gaps_m, resting_groups
+
+    tol, limit, v0 = 0.002, 0.015, 0.05
+    heights = np.array([0.001, 0.008, 0.017, 0.0245, 0.04, 0.008, 0.008, 0.008])
+    speeds = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 0.075, 0.1])
+    groups = resting_groups(PARTS, SIDES)
+    gaps = resting_gaps_m(_foot_inputs(heights, speeds), groups, tol, limit, v0)
+    left = [0.0, 0.006, 0.015, 0.0225 * 0.5, 0.0, 0.006, 0.003, 0.0]
+    np.testing.assert_allclose(gaps[:, 0], left, atol=1e-12)
+    np.testing.assert_array_equal(gaps[:, 1], gaps[:, 0])  # the sole moves as one
+    # the right foot is 5 cm higher: beyond twice the limit (3 cm) in every frame
+    np.testing.assert_array_equal(gaps[:, 2:4], 0.0)
+    np.testing.assert_array_equal(gaps[:, 4], 0.0)  # the knee is in no group
+    assert not resting_gaps_m(_foot_inputs(heights, speeds), groups, tol, 0.0, v0).any()
+
+
+def test_the_rest_calibration_keeps_the_distance_continuous_and_increasing():
+    """The moved distance ``d − gap`` of a planted foot rises with the measured one: flat at
+    the tolerance up to ``tol + limit``, then back to ``d`` by ``tol + 2 limit``."""
+    from forcelabel.contact_geometry import resting_gaps_m, resting_groups
+
+    tol, limit = 0.002, 0.015
+    d = np.linspace(-0.01, 0.05, 6001)
+    inputs = _foot_inputs(d, np.zeros_like(d))
+    gaps = resting_gaps_m(inputs, resting_groups(PARTS, SIDES), tol, limit, 0.05)
+    moved = d - gaps[:, 0]
+    assert np.all(np.diff(moved) >= -1e-15)
+    assert np.abs(np.diff(moved)).max() < 3.01 * (d[1] - d[0])  # no jump: slope ≤ 3 in the fade
+    inside = (d > tol) & (d <= tol + limit)
+    np.testing.assert_allclose(moved[inside], tol, atol=1e-12)
+    np.testing.assert_allclose(moved[d >= tol + 2 * limit], d[d >= tol + 2 * limit])

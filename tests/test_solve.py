@@ -16,7 +16,7 @@ from forcelabel.labeling import EXTRA_KEYS, OUTPUT_KEYS, label_sequence
 from forcelabel.solve import WindowShape, window_nlp, window_starts
 from forcelabel.solve.nlp import frame_parameters, window_shape
 from pipelines.synthetic import random_smooth_motion, write_npz
-from tests.helpers import standing_files
+from tests.helpers import one_foot_floating, standing_files
 from tests.test_contact_geometry import standing_on_ground
 
 G = 9.81
@@ -272,10 +272,55 @@ def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     assert "ground       moved +8.0 mm" in capsys.readouterr().out
     np.testing.assert_allclose(labels.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
     assert labels.quality["root_force_pct_bw_median"] < 0.1
-    off = Config(contact_law=Law(ground_calibration_m=0.0), solver=CFG.solver)
+    np.testing.assert_allclose(labels.arrays["scene_offset_m"], 0.0, atol=1e-9)  # both feet rest
+    off = Config(
+        contact_law=Law(ground_calibration_m=0.0, rest_calibration_m=0.0), solver=CFG.solver
+    )
     uncalibrated = label_sequence(seq, off)
     assert uncalibrated.meta["ground_offset_m"] == 0.0
     assert uncalibrated.quality["root_force_pct_bw_median"] > 50.0
+    # the rest calibration alone: each planted foot's ground moved up to its lowest point, less
+    # the touch tolerance (standing_motion's lowest left sole point rests 2 mm higher than the
+    # right's: 10 and 8 mm up), and the feet carry the weight as well
+    feet_only = Config(contact_law=Law(ground_calibration_m=0.0), solver=CFG.solver)
+    by_feet = label_sequence(seq, feet_only)
+    tol = CFG.solver.touch_tolerance_m
+    for side, up in (("left", 0.010), ("right", 0.008)):
+        sole = [c for c, n in enumerate(by_feet.arrays["names_s"])
+                if point_side(str(n)) == side and point_part(str(n)) == "foot"]  # fmt: skip
+        np.testing.assert_allclose(by_feet.arrays["scene_offset_m"][:, sole], up - tol, atol=1e-6)
+    np.testing.assert_allclose(by_feet.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
+    assert by_feet.quality["root_force_pct_bw_median"] < 0.1
+
+
+def test_one_floating_foot_is_put_back_on_the_ground():
+    """Standing, the capture tilted 2.2° sideways about the right sole (a floor plane
+    registered off by that): the left sole floats 8.5 mm, beyond the 5 mm buffer, which the
+    ground calibration (the median lowest planted point: the right sole) leaves. The rest
+    calibration moves the ground up to the left sole, to the touch tolerance; both feet then
+    carry the body and the root's moment is balanced. Without it the right foot carries all
+    of the weight and 51 N·m of the moment stays unexplained."""
+    from forcelabel.contact_law import ContactLawConfig as Law
+    from forcelabel.sequence import validate_sequence
+
+    motion, sole, lowest_left = one_foot_floating(20)
+    seq = validate_sequence(motion, "tilted")
+    weight = float(seq.body_mass_kg) * G
+    labels = label_sequence(seq, CFG)
+    expected = lowest_left - labels.meta["ground_offset_m"] - CFG.solver.touch_tolerance_m
+    offsets = labels.arrays["scene_offset_m"]
+    np.testing.assert_allclose(offsets[:, sole["left"]], expected, atol=1e-4)
+    others = np.setdiff1d(np.arange(offsets.shape[1]), sole["left"])
+    np.testing.assert_array_equal(offsets[:, others], 0.0)  # the right sole rests; no seat
+    for side in ("left", "right"):
+        assert (labels.arrays["lambda_s"][:, sole[side], 2].sum(axis=1) > 0.3 * weight).all()
+    assert labels.quality["root_torque_Nm_median"] < 0.1
+    assert labels.quality["root_force_pct_bw_median"] < 0.1
+    off = Config(contact_law=Law(rest_calibration_m=0.0), solver=CFG.solver)
+    uncalibrated = label_sequence(seq, off)
+    np.testing.assert_array_equal(uncalibrated.arrays["scene_offset_m"], 0.0)
+    assert np.abs(uncalibrated.arrays["lambda_s"][:, sole["left"]]).max() < 1e-3 * weight
+    assert uncalibrated.quality["root_torque_Nm_median"] > 10.0
 
 
 def test_ground_offset_only_from_planted_points_within_the_limit():

@@ -63,6 +63,36 @@ def test_the_residual_is_the_numpy_one(cases, name):
     assert float(out.mse_bw) == pytest.approx(reference.mse_bw, rel=1e-6, abs=1e-12)
 
 
+def test_the_rest_calibration_is_given_as_the_labels_scene_offset():
+    """A standing capture with the left sole floating 8 mm (:func:`tests.helpers.
+    one_foot_floating`): with the labels' ``scene_offset_m`` the residual of the labels is the
+    NumPy one (whose stages calibrate the feet from the motion themselves): the joints balance
+    and the root keeps ``residual_root``; without it the left foot's ground is where the
+    capture put it, 8 mm below, and its springs, stiffened for the calibrated distance, pull
+    beyond ``d0``: the residual takes more than its share of the weight."""
+    from forcelabel.labeling import label_sequence
+    from forcelabel.sequence import validate_sequence
+    from tests.helpers import one_foot_floating
+
+    motion, soles, _ = one_foot_floating(20)
+    seq = validate_sequence(motion, "tilted")
+    labels = label_sequence(seq)
+    lab = labels.arrays
+    assert lab["scene_offset_m"][:, soles["left"]].min() > 0.005
+    Q = pack_q(seq.pose_body, seq.root_orient, seq.root_pos_m)
+    reference = dynamic_residual(seq, Q, lab["tau"], lab["A"])
+    W = reference.weight_N
+    loss = DynamicLoss(seq, len(Q), ground_offset_m=labels.meta["ground_offset_m"])
+    out = loss(_t(Q), _t(lab["tau"]), _t(lab["A"]), scene_offset_m=_t(lab["scene_offset_m"]))
+    residual = out.residual[0].numpy()
+    np.testing.assert_allclose(residual, reference.residual, atol=RELATIVE * W)
+    np.testing.assert_allclose(residual[:, TAU_JOINTS], 0.0, atol=RELATIVE * W)
+    np.testing.assert_allclose(residual[:, TAU_ROOT], lab["residual_root"], atol=RELATIVE * W)
+    bare = loss(_t(Q), _t(lab["tau"]), _t(lab["A"]))
+    assert (bare.lambda_s[0, :, soles["left"], 2].numpy().sum(axis=1) < 0).all()  # pulls
+    assert np.abs(bare.residual[0].numpy()[:, TAU_ROOT] - lab["residual_root"]).max() > 0.2 * W
+
+
 def test_a_batch_of_windows_is_each_window(cases):
     """Two windows of one sequence in one batch, with a mask: each equals its own solve."""
     seq, Q, lab = _inputs(cases["sub2_chair_000"])

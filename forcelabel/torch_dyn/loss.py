@@ -22,9 +22,11 @@ geometry code) and the contact law (:mod:`forcelabel.torch_dyn.law`, the one def
 :mod:`forcelabel.contact_law` over the torch namespace). :func:`forcelabel.dyn_loss.
 dynamic_residual` is the NumPy reference it is tested against.
 
-Two things the labeller decides from a whole sequence are given here instead: the ground
-calibration (``ground_offset_m``, a label store's ``meta["ground_offset_m"]``) and the hand
-calibration (``hand_offset_m``, ``meta["hand_offset_m"]``). With a known object–scene
+What the labeller decides from the whole captured motion is given here instead: the ground
+calibration (``ground_offset_m``, a label store's ``meta["ground_offset_m"]``), the hand
+calibration (``hand_offset_m``, ``meta["hand_offset_m"]``) and, per frame, the rest
+calibration (``forward``'s ``scene_offset_m``, the labels' ``scene_offset_m``; none by default:
+a generated motion has no capture drift to calibrate). With a known object–scene
 friction (the template's ``obj_scene_friction``, else ``[contact_law] object_scene_mu``) the
 push that a sliding object needs turns the feet's and the hands' static friction as in the
 labeller (:func:`forcelabel.contact_geometry.sliding_push_N`, the same function on tensors),
@@ -237,13 +239,16 @@ class DynamicLoss(nn.Module):
         obj_rot: torch.Tensor | None = None,
         obj_trans_m: torch.Tensor | None = None,
         mask: torch.Tensor | None = None,
+        scene_offset_m: torch.Tensor | None = None,
     ) -> DynamicLossOutput:
         """The residual and the losses (see the module docstring).
 
         ``Q`` (B, T, 75), ``tau`` (B, T, 75), ``A`` (B, T, Cs, 4); with an object ``B``
         (B, T, Co, 4), ``obj_rot`` (B, T, 3, 3) and ``obj_trans_m`` (B, T, 3) m (the loader's
         ``obj_rot6d`` → :func:`forcelabel.data.rotation_from_6d`); ``mask`` (B, T) bool, the
-        frames the scalar losses count (default all).
+        frames the scalar losses count (default all); ``scene_offset_m`` (B, T, Cs) m, the
+        labeller's rest calibration of those frames (the labels' ``scene_offset_m``; default
+        none: a generated motion has no capture drift to calibrate).
         """
         traj = self.filter(Q)
         motion = self.body.motion_of(traj)
@@ -277,6 +282,8 @@ class DynamicLoss(nn.Module):
         scene_in = scene_contact_inputs(
             self.scene, p, p_dot, p_ddot, body_source, self.cfg.contact_law.scene_friction_source
         )
+        if scene_offset_m is not None:
+            scene_in = surface_moved_out(scene_in, scene_offset_m.to(p.dtype))
         lambda_s, lambda_o = self.contacts(scene_in, A, hand_in, B if hand_in is not None else None)
         generalized = body.generalized_force(motion, body.scene_point_joint,
                                              body.scene_point_offset_m, lambda_s)  # fmt: skip
