@@ -33,7 +33,7 @@ forth over the scene, skating feet, :func:`slide`; ``grasp_slide8``: the object 
 out of the grasp, :func:`slide_in_grasp`; ``tilt2``: the capture tilted 2° sideways against the
 floor and gravity, one sole floating about 5 mm and the other sinking, :func:`tilt`; ``pose_drift``:
 capture errors that wander instead of jittering, 3 mm / 0.008 rad correlated over 0.4 s,
-:func:`drift`, the feet floating and sinking by up to about 9 mm each on its own) and several at
+:func:`jitter`, the feet floating and sinking by up to about 9 mm each on its own) and several at
 once (``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
 off, ``jitter_lo``; ``all_in``: the default body, 15 mm down, palms 10 mm in, ``jitter_lo``).
 """
@@ -434,15 +434,34 @@ def slide_in_grasp(
 # --------------------------------------------------------------------------------------------
 
 
-def _rotate_local(rotvec: np.ndarray, sigma_rad: float, rng: np.random.Generator) -> np.ndarray:
-    """``R ← R · exp(n)``, ``n ~ N(0, σ² I₃)`` per rotation (rotation vectors (..., 3))."""
-    flat = np.asarray(rotvec, float).reshape(-1, 3)
-    noise = Rotation.from_rotvec(rng.normal(0.0, sigma_rad, flat.shape))
-    return (Rotation.from_rotvec(flat) * noise).as_rotvec().reshape(np.shape(rotvec))
+def _noise(rng: np.random.Generator, shape, sigma: float, correlation_frames: float):
+    """Gaussian noise of ``shape`` (frames first): i.i.d. ``N(0, σ²)``, or with
+    ``correlation_frames`` > 0 white noise smoothed over frames by a Gaussian of that std and
+    rescaled to RMS ``σ``."""
+    if correlation_frames <= 0:
+        return rng.normal(0.0, sigma, shape)
+    from scipy.ndimage import gaussian_filter1d
+
+    smooth = gaussian_filter1d(rng.normal(0.0, 1.0, shape), correlation_frames, axis=0)
+    return smooth * (sigma / max(float(np.sqrt(np.mean(smooth**2))), 1e-300))
 
 
-def jitter(seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad: float) -> dict:
-    """I.i.d. Gaussian capture noise, per frame and component.
+def _rotated(rotvec: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """``R ← R · exp(n)`` per rotation (rotation vectors (..., 3), ``noise`` the same shape)."""
+    turned = Rotation.from_rotvec(rotvec.reshape(-1, 3)) * Rotation.from_rotvec(
+        noise.reshape(-1, 3)
+    )
+    return turned.as_rotvec().reshape(rotvec.shape)
+
+
+def jitter(
+    seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad: float,
+    correlation_s: float = 0.0,
+) -> dict:  # fmt: skip
+    """Gaussian capture noise, per frame and component: i.i.d., or with ``correlation_s`` > 0
+    errors that wander (each component's noise smoothed over frames by a Gaussian of that std,
+    s, and rescaled to RMS ``sigma_m`` / ``sigma_rad``; over a joint chain they add up: with
+    :data:`DRIFT` the soles float and sink by up to about 9 mm, each foot on its own).
 
     Positions (world, m, std ``sigma_m`` per axis): the pelvis (``root_pos`` or ``trans``) and
     ``obj_trans``. Rotations on the manifold, ``R ← R · exp(n)`` with ``n ~ N(0, sigma_rad² I)``
@@ -451,20 +470,22 @@ def jitter(seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad
     (pelvis position, root, joints, object position, object rotation).
     """
     a = _copy(seq_arrays)
+    frames = float(correlation_s) * float(a["fps"]) if correlation_s > 0 else 0.0
     key = _root_key(a)
     pos = np.asarray(a[key], float)
-    a[key] = pos + rng.normal(0.0, sigma_m, pos.shape)
-    a["root_orient"] = _rotate_local(a["root_orient"], sigma_rad, rng)
+    a[key] = pos + _noise(rng, pos.shape, sigma_m, frames)
+    root = np.asarray(a["root_orient"], float)
+    a["root_orient"] = _rotated(root, _noise(rng, root.shape, sigma_rad, frames))
     pose = np.asarray(a["pose_body"], float)
-    a["pose_body"] = _rotate_local(pose.reshape(pose.shape[0], -1, 3), sigma_rad, rng).reshape(
+    joints = pose.reshape(pose.shape[0], -1, 3)
+    a["pose_body"] = _rotated(joints, _noise(rng, joints.shape, sigma_rad, frames)).reshape(
         pose.shape
     )
     if "obj_trans" in a:
         trans = np.asarray(a["obj_trans"], float)
-        a["obj_trans"] = trans + rng.normal(0.0, sigma_m, trans.shape)
-        rot = np.asarray(a["obj_rot"], float)
-        noise = Rotation.from_rotvec(rng.normal(0.0, sigma_rad, (rot.shape[0], 3)))
-        a["obj_rot"] = (Rotation.from_matrix(rot) * noise).as_matrix()
+        a["obj_trans"] = trans + _noise(rng, trans.shape, sigma_m, frames)
+        noise = Rotation.from_rotvec(_noise(rng, trans.shape, sigma_rad, frames))
+        a["obj_rot"] = (Rotation.from_matrix(np.asarray(a["obj_rot"], float)) * noise).as_matrix()
     return a
 
 
@@ -487,46 +508,6 @@ def tilt(seq_arrays: dict, angle_rad: float, axis_W=(0.0, 1.0, 0.0)) -> dict:
     if "obj_trans" in a:
         a["obj_trans"] = Q.apply(np.asarray(a["obj_trans"], float) - centre) + centre
         a["obj_rot"] = (Q * Rotation.from_matrix(np.asarray(a["obj_rot"], float))).as_matrix()
-    return a
-
-
-def _correlated_noise(rng, shape, rms: float, correlation_frames: float) -> np.ndarray:
-    """Gaussian noise of ``shape`` (frames first) smoothed over frames by a Gaussian of std
-    ``correlation_frames`` and rescaled to ``rms``."""
-    from scipy.ndimage import gaussian_filter1d
-
-    smooth = gaussian_filter1d(rng.normal(0.0, 1.0, shape), correlation_frames, axis=0)
-    return smooth * (rms / max(float(np.sqrt(np.mean(smooth**2))), 1e-300))
-
-
-def drift(seq_arrays: dict, rng: np.random.Generator, sigma_m: float, sigma_rad: float,
-          correlation_s: float) -> dict:  # fmt: skip
-    """Capture errors that wander: :func:`jitter`'s quantities, each component's noise
-    correlated over frames (white noise smoothed by a Gaussian of std ``correlation_s``,
-    rescaled to RMS ``sigma_m`` / ``sigma_rad``), rotations ``R ← R · exp(n)`` in their own
-    axes. Over a joint chain the errors add up: with :data:`DRIFT` the soles float and sink
-    by up to about 9 mm, each foot on its own. Draw order: pelvis position, root, joints,
-    object position, object rotation."""
-    a = _copy(seq_arrays)
-    frames = float(correlation_s) * float(a["fps"])
-    key = _root_key(a)
-    pos = np.asarray(a[key], float)
-    a[key] = pos + _correlated_noise(rng, pos.shape, sigma_m, frames)
-
-    def rotated(rotvec):
-        flat = np.asarray(rotvec, float).reshape(pos.shape[0], -1, 3)
-        noise = _correlated_noise(rng, flat.shape, sigma_rad, frames).reshape(-1, 3)
-        turned = Rotation.from_rotvec(flat.reshape(-1, 3)) * Rotation.from_rotvec(noise)
-        return turned.as_rotvec().reshape(np.shape(rotvec))
-
-    a["root_orient"] = rotated(a["root_orient"])
-    a["pose_body"] = rotated(a["pose_body"])
-    if "obj_trans" in a:
-        trans = np.asarray(a["obj_trans"], float)
-        a["obj_trans"] = trans + _correlated_noise(rng, trans.shape, sigma_m, frames)
-        noise = _correlated_noise(rng, trans.shape, sigma_rad, frames)
-        turned = Rotation.from_matrix(np.asarray(a["obj_rot"], float)) * Rotation.from_rotvec(noise)
-        a["obj_rot"] = turned.as_matrix()
     return a
 
 
@@ -592,8 +573,8 @@ def tilt2(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
 
 
 def pose_drift(seq_arrays: dict, rng: np.random.Generator) -> dict:
-    """:func:`drift` at :data:`DRIFT`."""
-    return drift(seq_arrays, rng, *DRIFT)
+    """:func:`jitter` with errors that wander, at :data:`DRIFT`."""
+    return jitter(seq_arrays, rng, *DRIFT)
 
 
 def _faces_moved(outward_m: float):
