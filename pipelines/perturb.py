@@ -496,7 +496,9 @@ def tilt(seq_arrays: dict, angle_rad: float, axis_W=(0.0, 1.0, 0.0)) -> dict:
     object pose; the scene and gravity stay. About y (the simulations' forward axis; the feet
     are apart along x) one sole rises and the other sinks, by about ``angle`` × half the
     stance width; the body also leans against gravity by the same angle, a motion the truth
-    did not have (its centre of mass about ``angle`` × 0.9 m off to one side)."""
+    did not have (its centre of mass about ``angle`` × 0.9 m off to one side). The pelvis
+    position is rotated as the key holds it: exact for ``root_pos``; SMPL's ``trans`` leaves
+    the pelvis's rest offset ``J0`` out, a further shift of ``(Q − I) J0``."""
     a = _copy(seq_arrays)
     Q = Rotation.from_rotvec(float(angle_rad) * np.asarray(axis_W, float))
     key = _root_key(a)
