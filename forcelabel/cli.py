@@ -91,6 +91,24 @@ def cmd_check(args) -> int:
     return 0
 
 
+def _resting_moves(arrays) -> dict[str, np.ndarray]:
+    """Per resting part that the rest calibration moved by 1 mm or more somewhere (``"left
+    foot"``, ``"buttocks"``, ``"right thigh"``), its gap per frame (T,) m: the labels'
+    ``scene_offset_m``, one column of each group (its points move alike)."""
+    from forcelabel.contact_points import point_part, point_side
+
+    offsets = arrays.get("scene_offset_m")
+    moves: dict[str, np.ndarray] = {}
+    if offsets is None:
+        return moves
+    for c, name in enumerate(arrays["names_s"]):
+        part, side = point_part(str(name)), point_side(str(name))
+        label = {"foot": f"{side} foot", "seat": f"{side} thigh" if side else "buttocks"}.get(part)
+        if label is not None and offsets[:, c].max() >= 1e-3:
+            moves.setdefault(label, offsets[:, c])
+    return moves
+
+
 def cmd_solve(args) -> int:
     from forcelabel.config import Config
     from forcelabel.labeling import label_sequence
@@ -154,13 +172,10 @@ def cmd_solve(args) -> int:
     offset_mm = 1000 * labels.meta["ground_offset_m"]
     if abs(offset_mm) >= 1.0:
         print(f"  ground       moved {offset_mm:+.1f} mm to where the planted points rest")
-    offsets = labels.arrays.get("scene_offset_m")
-    if offsets is not None and (offsets >= 1e-3).any():
-        moved = [(str(n), 1000 * offsets[:, c].max(), (offsets[:, c] >= 1e-3).mean())
-                 for c, n in enumerate(labels.arrays["names_s"]) if offsets[:, c].max() >= 1e-3]
-        print(f"  resting      scene moved out to {len(moved)} floating planted point(s): "
-              + ", ".join(f"{n} {mm:.1f} mm ({100 * share:.0f} %)" for n, mm, share in moved[:4])
-              + (", …" if len(moved) > 4 else ""))  # fmt: skip
+    for part, gap_m in _resting_moves(labels.arrays).items():
+        share, most_mm = 100 * (gap_m >= 1e-3).mean(), 1000 * gap_m.max()
+        print(f"  {part:12s} scene moved out to it (floating while planted) in {share:.0f} % "
+              f"of frames, at most {most_mm:.1f} mm")  # fmt: skip
     for side, gap_m in (labels.meta.get("hand_offset_m") or {}).items():
         if 1000 * gap_m >= 1.0:
             print(f"  {side + ' hand':12s} object surface moved {1000 * gap_m:.1f} mm out to it")

@@ -293,7 +293,7 @@ def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     assert by_feet.quality["root_force_pct_bw_median"] < 0.1
 
 
-def test_one_floating_foot_is_put_back_on_the_ground():
+def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     """Standing, the capture tilted 2.2° sideways about the right sole (a floor plane
     registered off by that): the left sole floats 8.5 mm, beyond the 5 mm buffer, which the
     ground calibration (the median lowest planted point: the right sole) leaves. The rest
@@ -316,6 +316,13 @@ def test_one_floating_foot_is_put_back_on_the_ground():
         assert (labels.arrays["lambda_s"][:, sole[side], 2].sum(axis=1) > 0.3 * weight).all()
     assert labels.quality["root_torque_Nm_median"] < 0.1
     assert labels.quality["root_force_pct_bw_median"] < 0.1
+    path, out = tmp_path / "tilted.npz", tmp_path / "labels.npz"
+    write_npz(path, motion)
+    assert main(["solve", str(path), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert f"left foot    scene moved out to it (floating while planted) in 100 % of frames, " \
+           f"at most {1000 * expected:.1f} mm" in printed  # fmt: skip
+    assert "right foot" not in printed
     off = Config(contact_law=Law(rest_calibration_m=0.0), solver=CFG.solver)
     uncalibrated = label_sequence(seq, off)
     np.testing.assert_array_equal(uncalibrated.arrays["scene_offset_m"], 0.0)
