@@ -416,9 +416,13 @@ class DynamicTerms:
     sequences that differ only in their ground calibration.
 
     Per window, the padded frames take the last real frame's values (motion, labels,
-    object pose), and the frames that count (:meth:`frame_mask`) are the real frames at
-    least the filter's half window (5 frames by default) from either end of the window:
-    there the window's filter is one-sided, unlike the labeller's over the whole sequence.
+    object pose, rest calibration), and the frames that count (:meth:`frame_mask`) are the
+    real frames at least the filter's half window (5 frames by default) from either end of
+    the window: there the window's filter is one-sided, unlike the labeller's over the whole
+    sequence. The labels' rest calibration (``scene_offset_m``, read from the store for each
+    window; zero where a store predates it) moves the scene out to the resting parts as the
+    labeller did, so the labels' own motion keeps its floor: ``A`` was fitted to those
+    distances.
     """
 
     def __init__(self, core: ForceLabelDataset, templates: dict, dtype=torch.float64):
@@ -433,8 +437,8 @@ class DynamicTerms:
         self._hands: dict[str, dict] = {}
         self._cfg: dict[str, object] = {}
         self.rest_offsets: dict[str, np.ndarray] = {}
-        for store in core.paths:
-            ds = open_dataset(store)
+        self._stores = [open_dataset(store) for store in core.paths]
+        for ds in self._stores:
             cfg = labelling_config(ds)
             for name in ds.names:
                 meta = ds.attrs(name)["meta"]
@@ -487,6 +491,20 @@ class DynamicTerms:
         length = batch["length"][:, None]
         return (t >= half) & (t < length - half) & batch["mask"]
 
+    def scene_offsets(self, batch: dict) -> torch.Tensor:
+        """(B, T, Cs) m: each window's rest calibration, the labels' ``scene_offset_m`` of its
+        frames (zero where the store has none), padded frames holding the last real one."""
+        T, Cs = batch["mask"].shape[1], len(self.core.scene_point_names)
+        out = np.zeros((len(batch["name"]), T, Cs))
+        for i, (name, store, start, n) in enumerate(
+            zip(batch["name"], batch["store"], batch["start"], batch["length"])
+        ):
+            ds, start, n = self._stores[int(store)], int(start), int(n)
+            if "scene_offset_m" in ds.keys(name):
+                out[i, :n] = ds.read(name, ["scene_offset_m"], start, start + n)["scene_offset_m"]
+                out[i, n:] = out[i, n - 1]
+        return torch.from_numpy(out).to(self.dtype)
+
     @staticmethod
     def _hold_last(x: torch.Tensor, length: torch.Tensor) -> torch.Tensor:
         """Padded frames of ``x`` (B, T, ...) replaced by the last real frame (keeps the
@@ -515,6 +533,7 @@ class DynamicTerms:
             for k in ("tau", "A", "B")
         }
         Q = self._hold_last(Q.to(dt), length)
+        offsets = self.scene_offsets(batch)
         out = []
         for key, rows in groups.items():
             loss = self._losses[key]
@@ -530,7 +549,7 @@ class DynamicTerms:
                 )
                 B = held["B"][idx]
             res = loss(Q[idx], held["tau"][idx], held["A"][idx], B, obj_rot, obj_trans,
-                       frames[idx])  # fmt: skip
+                       frames[idx], scene_offset_m=offsets[idx])  # fmt: skip
             out.append((idx, res, loss))
         return out, frames
 

@@ -101,6 +101,35 @@ def test_true_motion_is_the_floor_and_metrics(setup):
     assert frames[1].sum() == 90 - 2 * half
 
 
+def test_the_labels_rest_calibration_keeps_the_true_motion_the_floor(tmp_path):
+    """A standing capture with the left sole floating 8 mm (:func:`tests.helpers.
+    one_foot_floating`), labelled and stored: ``L_dyn`` of its own motion reads the labels'
+    ``scene_offset_m`` from the store, so the joints balance and the root keeps the labeller's
+    ``residual_root`` (a mean row under 0.1 % BW); without the calibration the left foot's
+    ground is 8 mm lower than the labels assumed and the residual is many times that."""
+    from forcelabel.label_store import write_shard
+    from forcelabel.labeling import label_sequence
+    from forcelabel.sequence import validate_sequence
+    from tests.helpers import one_foot_floating
+
+    motion, soles, _ = one_foot_floating(40)
+    seq = validate_sequence(motion, "tilted")
+    labels = label_sequence(seq)
+    assert labels.arrays["scene_offset_m"][:, soles["left"]].min() > 0.005
+    info = {"subject": "sub1", "split": "train", "object": None}
+    store = write_shard(tmp_path / "tilted.h5", [("tilted", labels, seq, info)])
+    data = torch_dataset([store], split="train", normalize=True, window=40, stride=40)
+    terms = train.DynamicTerms(data.core, {"tilted": seq})
+    batch = next(iter(torch.utils.data.DataLoader(data, batch_size=1)))
+    offsets = terms.scene_offsets(batch)[0].numpy()
+    np.testing.assert_allclose(offsets, labels.arrays["scene_offset_m"], atol=1e-12)
+    Q = terms.stats.denormalize("Q", batch["Q"])
+    calibrated = float(terms.l1_bw(Q, batch))
+    assert calibrated < 1e-3, calibrated
+    terms.scene_offsets = lambda b: torch.zeros(1, 40, len(data.core.scene_point_names))
+    assert float(terms.l1_bw(Q, batch)) > 10 * calibrated
+
+
 def test_checkpoint_round_trip(setup, tmp_path):
     data, two, terms, batch = setup
     torch.manual_seed(1)
