@@ -93,8 +93,9 @@ def cmd_check(args) -> int:
 
 def _resting_moves(arrays) -> dict[str, np.ndarray]:
     """Per resting part that the rest calibration moved by 1 mm or more somewhere (``"left
-    foot"``, ``"buttocks"``, ``"right thigh"``), its gap per frame (T,) m: the labels'
-    ``scene_offset_m``, one column of each group (its points move alike)."""
+    foot"``, ``"buttocks"``, ``"right thigh"``), its largest gap per frame (T,) m over its
+    points (the labels' ``scene_offset_m``; a pitched sole's points move by different
+    amounts)."""
     from forcelabel.contact_points import point_part, point_side
 
     offsets = arrays.get("scene_offset_m")
@@ -104,9 +105,9 @@ def _resting_moves(arrays) -> dict[str, np.ndarray]:
     for c, name in enumerate(arrays["names_s"]):
         part, side = point_part(str(name)), point_side(str(name))
         label = {"foot": f"{side} foot", "seat": f"{side} thigh" if side else "buttocks"}.get(part)
-        if label is not None and offsets[:, c].max() >= 1e-3:
-            moves.setdefault(label, offsets[:, c])
-    return moves
+        if label is not None:
+            moves[label] = np.maximum(moves.get(label, 0.0), offsets[:, c])
+    return {label: gap for label, gap in moves.items() if gap.max() >= 1e-3}
 
 
 def cmd_solve(args) -> int:
@@ -174,8 +175,8 @@ def cmd_solve(args) -> int:
         print(f"  ground       moved {offset_mm:+.1f} mm to where the planted points rest")
     for part, gap_m in _resting_moves(labels.arrays).items():
         share, most_mm = 100 * (gap_m >= 1e-3).mean(), 1000 * gap_m.max()
-        print(f"  {part:12s} scene moved out to it (floating while planted) in {share:.0f} % "
-              f"of frames, at most {most_mm:.1f} mm")  # fmt: skip
+        print(f"  {part:12s} scene moved out to it (floating or pitched while planted) in "
+              f"{share:.0f} % of frames, at most {most_mm:.1f} mm")  # fmt: skip
     for side, gap_m in (labels.meta.get("hand_offset_m") or {}).items():
         if 1000 * gap_m >= 1.0:
             print(f"  {side + ' hand':12s} object surface moved {1000 * gap_m:.1f} mm out to it")

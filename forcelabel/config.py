@@ -344,6 +344,13 @@ class ContactLawConfig:
         foot unable to carry the body: the weight went unexplained or through a squeeze of a
         carried object (docs/decisions.md#rest-calibration). A foot held still above the
         floor within this is loaded like one resting on it.
+    rest_pitch : whether a planted foot may also rest pitched (default true): the surface
+        moved out to the highest line under the sole along its long axis, so a sole whose
+        heel (or ball) a pose error lifted a few mm rests on both ends, not on its lowest
+        point only; a point moving faster than ``v0`` is not pitched down. Joint errors that
+        wander pitched the soles by 5–9 mm and doubled the torque error
+        (docs/decisions.md#sole-pitch). A heel held still within ``rest_calibration_m`` above
+        the floor, the ball planted, is then loaded like a flat foot.
     object_scene_mu : a known Coulomb friction coefficient between the object and the static
         scene (dimensionless, ≥ 0; None: unknown, the default). A sequence's own
         ``obj_scene_friction`` wins over it. Given, the object–scene points obey Coulomb's
@@ -385,6 +392,7 @@ class ContactLawConfig:
     ground_calibration_m: float = 0.02
     hand_calibration_m: float = 0.02
     rest_calibration_m: float = 0.015
+    rest_pitch: bool = True
     object_scene_mu: float | None = None
     object_scene_slide_mps: float = 0.01
 
@@ -395,6 +403,9 @@ class ContactLawConfig:
                 isinstance(value, bool) or not isinstance(value, numbers.Real)
             ):
                 raise ValueError(f"contact law: {f.name} must be a number, got {value!r}")
+        if not isinstance(self.rest_pitch, bool):
+            pitch = self.rest_pitch
+            raise ValueError(f"contact law: rest_pitch must be true or false, got {pitch!r}")
         if self.scene_friction_source not in SCENE_FRICTION_SOURCES:
             raise ValueError(
                 f"contact law: scene_friction_source must be one of {SCENE_FRICTION_SOURCES}, "

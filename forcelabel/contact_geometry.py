@@ -218,6 +218,13 @@ RESTING_PARTS = ("foot", "seat")
 """Parts (:func:`forcelabel.layout.part_of_joint`) whose points the rest calibration moves the
 scene out to (:func:`resting_gaps_m`): soles, buttocks and thighs; not hands or the back,
 which hover near a table or a backrest as often as they lean on one."""
+SOLE_PARTS = ("foot",)
+"""Resting parts whose group may rest pitched (:func:`resting_gaps_m`'s ``soles``): along
+a line under the sole's long axis, not only on its lowest point."""
+MIN_SOLE_SPAN_M = 0.04
+"""Two sole points at least this far apart along the sole's long axis, m, may carry the line
+it rests on (heel to ball 13–18 cm, ball to toe 4–6 cm; a heel's medial and lateral points,
+apart across the foot, cannot pitch it)."""
 
 
 def resting_groups(parts, sides) -> np.ndarray:
@@ -232,20 +239,25 @@ def resting_groups(parts, sides) -> np.ndarray:
 
 def resting_gaps_m(
     scene_in: ContactInputs, groups: np.ndarray, tolerance_m: float, limit_m: float,
-    v0_mps: float,
+    v0_mps: float, soles=(),
 ) -> np.ndarray:  # fmt: skip
     """(T, C) m: per frame, how far the scene's surface is moved out to each point, where its
     body part rests on the scene but floats above it in the capture: the rest calibration.
 
     Per group of :func:`resting_groups` (``groups`` (C,)) and frame, ``u`` is its lowest
-    point's signed distance minus ``tolerance_m`` (the solver's touch tolerance); the gap is
-    ``u`` where ``0 < u ≤ limit_m``, fading linearly to 0 at ``2 limit_m`` (the moved
-    distance stays continuous and increasing in the measured one), times how planted the part
-    is: 1 while that point moves slower than ``v0_mps`` (the law's sliding speed; its whole
+    point's signed distance minus ``tolerance_m`` (the solver's touch tolerance), and every
+    point of the group rests ``u`` lower (the part moves as one). A group in ``soles`` (group
+    ids, the feet: :data:`SOLE_PARTS`) may rest pitched instead: each point rests by the
+    highest line under the sole's ``d − tolerance_m`` along its long axis
+    (:func:`_sole_line_m`), so a sole whose heel a pose error lifted rests on heel and ball;
+    by ``u`` again, linearly, as the faster of the line's two points goes from ``v0_mps`` to
+    twice it (a heel rising in push-off keeps its height). The gap is that rest ``r`` where
+    ``0 < r ≤ limit_m``, fading linearly to 0 at ``2 limit_m`` (the moved distance stays
+    continuous and increasing in the measured one), times how planted the part is: 1 while
+    its lowest point moves slower than ``v0_mps`` (the law's sliding speed; its whole
     velocity, so a foot being lifted is not planted from about 0.5 mm up), 0 from twice it,
-    linearly between. Every point of the group gets its gap (a sole moves as one). So a
-    planted part that floats up to ``limit_m`` rests at the touch tolerance. 0 for points in
-    no group and with ``limit_m`` = 0.
+    linearly between. So a planted part that floats up to ``limit_m`` rests at the touch
+    tolerance. 0 for points in no group and with ``limit_m`` = 0.
     """
     d = scene_in.signed_distance_m
     T = d.shape[0]
@@ -254,15 +266,56 @@ def resting_gaps_m(
         return gaps
     frames = np.arange(T)
     groups = np.asarray(groups)
+    speed = np.linalg.norm(scene_in.v_rel_mps, axis=-1)  # (T, C) m/s
+    planted = np.clip(2.0 - speed / max(v0_mps, 1e-9), 0.0, 1.0)
     for g in np.unique(groups[groups >= 0]):
         idx = np.flatnonzero(groups == g)
         low = idx[np.argmin(d[:, idx], axis=1)]
-        u = d[frames, low] - tolerance_m
-        speed = np.linalg.norm(scene_in.v_rel_mps[frames, low], axis=1)
-        planted = np.clip(2.0 - speed / max(v0_mps, 1e-9), 0.0, 1.0)
-        fade = np.clip(2.0 - u / limit_m, 0.0, 1.0)
-        gaps[:, idx] = (np.where(u > 0, u * fade, 0.0) * planted)[:, None]
+        rest = np.repeat(d[frames, low, None] - tolerance_m, len(idx), axis=1)  # (T, k)
+        if g in soles:
+            line, ends = _sole_line_m(scene_in.points_W[:, idx], d[:, idx] - tolerance_m,
+                                      scene_in.normal[:, idx])  # fmt: skip
+            on_line = planted[:, idx][frames[:, None], ends].min(axis=1)  # (T,)
+            rest = rest + on_line[:, None] * (line - rest)
+        fade = np.clip(2.0 - rest / limit_m, 0.0, 1.0)
+        gaps[:, idx] = np.where(rest > 0, rest * fade, 0.0) * planted[frames, low, None]
     return gaps
+
+
+def _sole_line_m(
+    points_W: np.ndarray, height_m: np.ndarray, normal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(line (T, k) m, ends (T, 2) int)``: per frame, the highest line under a sole's
+    points' heights ``height_m`` (T, k) along its long axis, at each point, and the two points
+    it passes through: of the lines through two points at least :data:`MIN_SOLE_SPAN_M` apart
+    along the axis that pass under every point, and the flat one through the lowest (its
+    ends both that point), the highest at the points' centroid (where a sole pitched by a
+    pose error rests). The long axis: the principal axis of the points ``points_W``
+    (T, k, 3) m in the tangent plane of their mean ``normal`` (T, k, 3)."""
+    from itertools import combinations
+
+    n = normal.mean(axis=1)
+    n = n / _length(n)[:, None]
+    other = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(n, other)
+    e1 = e1 / _length(e1)[:, None]
+    rel = points_W - points_W.mean(axis=1, keepdims=True)
+    tangent = np.stack([(rel * e1[:, None]).sum(-1), (rel * np.cross(n, e1)[:, None]).sum(-1)], -1)
+    axis = np.linalg.eigh(np.einsum("tki,tkj->tij", tangent, tangent))[1][..., -1]  # (T, 2)
+    s = (tangent * axis[:, None]).sum(-1)  # (T, k) m along the axis, 0 at the centroid
+    best = np.repeat(height_m.min(axis=1, keepdims=True), height_m.shape[1], axis=1)
+    best_at_centre = best[:, 0].copy()
+    ends = np.repeat(np.argmin(height_m, axis=1)[:, None], 2, axis=1)
+    for i, j in combinations(range(height_m.shape[1]), 2):
+        span = s[:, j] - s[:, i]
+        spans = np.abs(span) >= MIN_SOLE_SPAN_M
+        slope = (height_m[:, j] - height_m[:, i]) / np.where(spans, span, 1.0)
+        centre = height_m[:, i] - slope * s[:, i]
+        line = centre[:, None] + slope[:, None] * s
+        higher = spans & (line <= height_m + 1e-12).all(axis=1) & (centre > best_at_centre)
+        best[higher], best_at_centre[higher] = line[higher], centre[higher]
+        ends[higher] = (i, j)
+    return best, ends
 
 
 def point_gaps_m(gaps_m: dict | None, sides) -> np.ndarray:

@@ -21,6 +21,7 @@ from forcelabel.body import build_body
 from forcelabel.body_mass import mass_record
 from forcelabel.config import Config
 from forcelabel.contact_geometry import (
+    SOLE_PARTS,
     ContactInputs,
     grasp_gap_m,
     hand_contact_inputs,
@@ -188,8 +189,10 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
     law = cfg.contact_law
-    rest_gaps = resting_gaps_m(scene_in, resting_groups(points.part, points.side),
-                               cfg.solver.touch_tolerance_m, law.rest_calibration_m, law.v0_mps)
+    groups = resting_groups(points.part, points.side)
+    soles = {g for g, part in zip(groups, points.part) if part in SOLE_PARTS and law.rest_pitch}
+    rest_gaps = resting_gaps_m(scene_in, groups, cfg.solver.touch_tolerance_m,
+                               law.rest_calibration_m, law.v0_mps, soles)  # fmt: skip
     scene_in = surface_moved_out(scene_in, rest_gaps)
     stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset,
                     scene_offset_m=rest_gaps)  # fmt: skip

@@ -223,3 +223,63 @@ def test_the_rest_calibration_keeps_the_distance_continuous_and_increasing():
     inside = (d > tol) & (d <= tol + limit)
     np.testing.assert_allclose(moved[inside], tol, atol=1e-12)
     np.testing.assert_allclose(moved[d >= tol + 2 * limit], d[d >= tol + 2 * limit])
+
+
+# a sole on the ground plane, along x: two heel points, two ball points, the toe (x, y) m
+SOLE_XY = np.array([[-0.10, 0.02], [-0.10, -0.02], [0.05, 0.03], [0.05, -0.03], [0.10, 0.0]])
+
+
+def _sole_inputs(heights_m, heel_speed_mps=0.0):
+    """ContactInputs of the five points of :data:`SOLE_XY` at ``heights_m`` (T, 5) above a
+    ground plane, the heel points moving up at ``heel_speed_mps``, the rest still."""
+    from forcelabel.contact_geometry import ContactInputs
+
+    h = np.atleast_2d(np.asarray(heights_m, float))
+    n = len(h)
+    points = np.concatenate([np.broadcast_to(SOLE_XY, (n, 5, 2)), h[..., None]], axis=-1)
+    vel = np.zeros((n, 5, 3))
+    vel[:, :2, 2] = heel_speed_mps
+    normal = np.broadcast_to([0.0, 0.0, 1.0], (n, 5, 3)).copy()
+    zeros = np.zeros((n, 5, 3))
+    return ContactInputs(tuple("abcde"), points, zeros, points, normal, h, vel, zeros, None)
+
+
+def test_a_pitched_sole_rests_on_heel_and_ball():
+    """A planted sole whose heels a pose error lifted 7 mm above the touch tolerance, its
+    balls at it and its toe 2 mm above: with ``soles`` the heels are moved down to the
+    tolerance and the balls stay (the line through heel and ball, under the toe); a toe
+    below that line keeps its height. The same sole floating 4 mm more rests on the same line
+    4 mm lower. A rising heel (twice ``v0``) is not pitched down; without ``soles`` the sole
+    moves as one by its lowest point (the balls: no move)."""
+    from forcelabel.contact_geometry import resting_gaps_m
+
+    tol, limit, v0 = 0.002, 0.015, 0.05
+    groups = np.zeros(5, dtype=np.int64)
+    heights = tol + np.array([[0.007, 0.007, 0.0, 0.0, 0.002], [0.011, 0.011, 0.004, 0.004, 0.006]])
+    pitched = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0, soles={0})
+    # the line through heel (x −0.10, 7 mm) and ball (x 0.05, 0) is at −2.3 mm at the toe
+    np.testing.assert_allclose(pitched[0], [0.007, 0.007, 0.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(pitched[1], [0.011, 0.011, 0.004, 0.004, 0.004 - 0.007 / 3],
+                               atol=1e-12)  # fmt: skip
+    moved = heights - pitched
+    np.testing.assert_allclose(moved[:, :4], tol, atol=1e-12)  # heels and balls rest
+    assert (moved[:, 4] >= tol + 0.002 - 1e-12).all()  # the toe, above the line, stays above
+    rising = resting_gaps_m(_sole_inputs(heights, 2 * v0), groups, tol, limit, v0, soles={0})
+    np.testing.assert_allclose(rising, [[0.0] * 5, [0.004] * 5], atol=1e-12)
+    flat = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0)
+    np.testing.assert_allclose(flat, [[0.0] * 5, [0.004] * 5], atol=1e-12)
+
+
+def test_a_level_sole_or_one_pitched_across_is_not_pitched():
+    """The line lies along the sole's long axis only: a level sole, and one rolled 3 mm
+    across (its medial points higher: a heel's two points are 4 cm apart across, under the
+    span a line needs), move as one by their lowest point."""
+    from forcelabel.contact_geometry import resting_gaps_m
+
+    tol = 0.002
+    groups = np.zeros(5, dtype=np.int64)
+    level = np.full(5, tol + 0.003)
+    rolled = tol + 0.003 + 0.003 * (SOLE_XY[:, 1] > 0)
+    for heights in (level, rolled):
+        gaps = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, soles={0})
+        np.testing.assert_allclose(gaps, 0.003, atol=1e-12)

@@ -272,7 +272,16 @@ def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     assert "ground       moved +8.0 mm" in capsys.readouterr().out
     np.testing.assert_allclose(labels.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
     assert labels.quality["root_force_pct_bw_median"] < 0.1
-    np.testing.assert_allclose(labels.arrays["scene_offset_m"], 0.0, atol=1e-9)  # both feet rest
+    # both feet rest: no sole is lifted as a whole (its heels keep their height); the sole
+    # pitch lowers only the balls and toes, which standing_motion's pose leaves up to 4 mm
+    # above the heels' line, and nothing moves with the pitch off
+    offsets = labels.arrays["scene_offset_m"]
+    names = [str(n) for n in labels.arrays["names_s"]]
+    heels = [c for c, n in enumerate(names) if "heel" in n]
+    np.testing.assert_allclose(offsets[:, heels], 0.0, atol=1e-4)
+    assert 0.001 < offsets.max() < 0.005
+    flat = Config(contact_law=Law(rest_pitch=False), solver=CFG.solver)
+    np.testing.assert_allclose(label_sequence(seq, flat).arrays["scene_offset_m"], 0.0, atol=1e-9)
     off = Config(
         contact_law=Law(ground_calibration_m=0.0, rest_calibration_m=0.0), solver=CFG.solver
     )
@@ -281,14 +290,19 @@ def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     assert uncalibrated.quality["root_force_pct_bw_median"] > 50.0
     # the rest calibration alone: each planted foot's ground moved up to its lowest point, less
     # the touch tolerance (standing_motion's lowest left sole point rests 2 mm higher than the
-    # right's: 10 and 8 mm up), and the feet carry the weight as well
+    # right's: 10 and 8 mm up; its balls and toes, up to 4.3 and 9 mm above the heels, pitched
+    # down by up to 5.2 mm), and the feet carry the weight as well
     feet_only = Config(contact_law=Law(ground_calibration_m=0.0), solver=CFG.solver)
     by_feet = label_sequence(seq, feet_only)
     tol = CFG.solver.touch_tolerance_m
     for side, up in (("left", 0.010), ("right", 0.008)):
         sole = [c for c, n in enumerate(by_feet.arrays["names_s"])
                 if point_side(str(n)) == side and point_part(str(n)) == "foot"]  # fmt: skip
-        np.testing.assert_allclose(by_feet.arrays["scene_offset_m"][:, sole], up - tol, atol=1e-6)
+        moved = by_feet.arrays["scene_offset_m"][:, sole]
+        # the lowest point to the tolerance, within 0.2 mm: the line under a toed-out sole
+        # may pass through a heel point and the ball, just under the other heel point
+        np.testing.assert_allclose(moved.min(axis=1), up - tol, atol=2e-4)
+        assert (moved.max(axis=1) < up - tol + 0.0055).all()
     np.testing.assert_allclose(by_feet.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
     assert by_feet.quality["root_force_pct_bw_median"] < 0.1
 
@@ -297,9 +311,11 @@ def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     """Standing, the capture tilted 2.2° sideways about the right sole (a floor plane
     registered off by that): the left sole floats 8.5 mm, beyond the 5 mm buffer, which the
     ground calibration (the median lowest planted point: the right sole) leaves. The rest
-    calibration moves the ground up to the left sole, to the touch tolerance; both feet then
-    carry the body and the root's moment is balanced. Without it the right foot carries all
-    of the weight and 51 N·m of the moment stays unexplained."""
+    calibration moves the ground up to the left sole, its lowest point to the touch
+    tolerance (with the sole pitch its balls and toe by up to 1 mm more, to the line under
+    the sole; with it off the sole moves as one); both feet then carry the body and the
+    root's moment is balanced. Without it the right foot carries all of the weight and 51 N·m
+    of the moment stays unexplained."""
     from forcelabel.contact_law import ContactLawConfig as Law
     from forcelabel.sequence import validate_sequence
 
@@ -309,9 +325,18 @@ def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     labels = label_sequence(seq, CFG)
     expected = lowest_left - labels.meta["ground_offset_m"] - CFG.solver.touch_tolerance_m
     offsets = labels.arrays["scene_offset_m"]
-    np.testing.assert_allclose(offsets[:, sole["left"]], expected, atol=1e-4)
-    others = np.setdiff1d(np.arange(offsets.shape[1]), sole["left"])
-    np.testing.assert_array_equal(offsets[:, others], 0.0)  # the right sole rests; no seat
+    left = offsets[:, sole["left"]]
+    np.testing.assert_allclose(left.min(axis=1), expected, atol=1e-4)
+    assert (left.max(axis=1) < expected + 0.0015).all()
+    flat = label_sequence(seq, Config(contact_law=Law(rest_pitch=False), solver=CFG.solver))
+    np.testing.assert_allclose(flat.arrays["scene_offset_m"][:, sole["left"]], expected, atol=1e-4)
+    # the right sole rests: its heels keep their height (its balls pitched down by < 2 mm);
+    # no seat point moves
+    right = offsets[:, sole["right"]]
+    np.testing.assert_allclose(right.min(axis=1), 0.0, atol=1e-9)
+    assert right.max() < 0.002
+    others = np.setdiff1d(np.arange(offsets.shape[1]), sole["left"] + sole["right"])
+    np.testing.assert_array_equal(offsets[:, others], 0.0)
     for side in ("left", "right"):
         assert (labels.arrays["lambda_s"][:, sole[side], 2].sum(axis=1) > 0.3 * weight).all()
     assert labels.quality["root_torque_Nm_median"] < 0.1
@@ -320,9 +345,9 @@ def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     write_npz(path, motion)
     assert main(["solve", str(path), "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert f"left foot    scene moved out to it (floating while planted) in 100 % of frames, " \
-           f"at most {1000 * expected:.1f} mm" in printed  # fmt: skip
-    assert "right foot" not in printed
+    assert f"left foot    scene moved out to it (floating or pitched while planted) in 100 % " \
+           f"of frames, at most {1000 * left.max():.1f} mm" in printed  # fmt: skip
+    assert "right foot   scene moved out" in printed  # its balls and toe, 1.4 mm
     off = Config(contact_law=Law(rest_calibration_m=0.0), solver=CFG.solver)
     uncalibrated = label_sequence(seq, off)
     np.testing.assert_array_equal(uncalibrated.arrays["scene_offset_m"], 0.0)

@@ -480,7 +480,9 @@ def test_forces_equal_the_labellers_on_a_box_under_the_palm(box_under_palm):
     verts, faces = box_mesh(HALF)
     candidates = _t(object_candidate_points(st.obj_body, verts, faces))
     ours = {
-        "scene": tg.scene_contact_inputs(scene, p, p_dot, p_ddot, body_source),
+        "scene": surface_moved_out(  # the labeller's rest calibration (the soles pitched)
+            tg.scene_contact_inputs(scene, p, p_dot, p_ddot, body_source), _t(st.scene_offset_m)
+        ),
         "hand": surface_moved_out(  # the labeller's hand calibration (the palm 3 mm off)
             tg.hand_contact_inputs(
                 cube, motion, ph, ph_dot, _t(obj_dyn.acom_W), _t(seq.gravity_mps2)

@@ -50,7 +50,8 @@ def test_the_residual_is_the_numpy_one(cases, name):
     reference = dynamic_residual(seq, Q, lab["tau"], lab["A"])
     offset = cases[name].labels.meta["ground_offset_m"]
     loss = DynamicLoss(seq, len(Q), ground_offset_m=offset)
-    out = loss(_t(Q), _t(lab["tau"]), _t(lab["A"]))
+    # the rest calibration as the labels have it (standing_motion's soles pitched down)
+    out = loss(_t(Q), _t(lab["tau"]), _t(lab["A"]), scene_offset_m=_t(lab["scene_offset_m"]))
     W = reference.weight_N
     assert loss.weight_N == pytest.approx(W)
     residual = out.residual[0].numpy()
@@ -100,10 +101,10 @@ def test_a_batch_of_windows_is_each_window(cases):
     loss = DynamicLoss(seq, T, ground_offset_m=_offset(cases["sub2_chair_000"]))
     starts = [0, 70]
     batch = [torch.as_tensor(np.stack([x[s : s + T] for s in starts])) for x in
-             (Q, lab["tau"], lab["A"])]  # fmt: skip
+             (Q, lab["tau"], lab["A"], lab["scene_offset_m"])]  # fmt: skip
     mask = torch.ones(2, T, dtype=torch.bool)
     mask[1, :10] = False
-    out = loss(*batch, mask=mask)
+    out = loss(*batch[:3], mask=mask, scene_offset_m=batch[3])
     l1 = 0.0
     for k, s in enumerate(starts):
         ref = dynamic_residual(seq, Q[s : s + T], lab["tau"][s : s + T], lab["A"][s : s + T],
@@ -126,7 +127,9 @@ def test_the_hand_forces_of_a_box_under_the_palm(cases):
     reference = dynamic_residual(template, Q, tau, A, B)
     hands = prepare_stages(template, Config(), None).hand_offset_m  # the labeller's calibration
     loss = DynamicLoss(template, len(Q), hand_offset_m=hands)
-    out = loss(_t(Q), _t(tau), _t(A), _t(B), _t(template.obj.rot), _t(template.obj.trans_m))
+    rest = _t(cases["sub1_box_000"].labels.arrays["scene_offset_m"])  # the same body motion
+    out = loss(_t(Q), _t(tau), _t(A), _t(B), _t(template.obj.rot), _t(template.obj.trans_m),
+               scene_offset_m=rest)  # fmt: skip
     W = reference.weight_N
     assert np.abs(reference.lambda_o).max() > 10.0  # the palm does push
     np.testing.assert_allclose(out.lambda_o[0].numpy(), reference.lambda_o, atol=RELATIVE * W)
@@ -166,7 +169,8 @@ def test_a_box_sliding_with_a_known_friction_turns_the_feet_s_friction(cases):
         template = validate_sequence(motion | box | extra, "box_sliding")
         reference = dynamic_residual(template, Q, lab["tau"], A, B)
         loss = DynamicLoss(template, T, ground_offset_m=offset)
-        out = loss(_t(Q), _t(lab["tau"]), _t(A), _t(B), _t(box["obj_rot"]), _t(box["obj_trans"]))
+        out = loss(_t(Q), _t(lab["tau"]), _t(A), _t(B), _t(box["obj_rot"]), _t(box["obj_trans"]),
+                   scene_offset_m=_t(lab["scene_offset_m"]))  # fmt: skip
         W = reference.weight_N
         np.testing.assert_allclose(out.residual[0].numpy(), reference.residual, atol=RELATIVE * W)
         residuals[mu] = reference.residual
