@@ -338,7 +338,8 @@ class ContactLawConfig:
         it, per part and frame, m (:func:`forcelabel.contact_geometry.resting_gaps_m`; 0 turns
         it off). After the ground calibration, a foot, the buttocks or a thigh that floats
         above the scene while planted (slower than ``v0``) is given its lowest point at
-        ``[solver] touch_tolerance_m``, its other points moved alike; the move fades out
+        ``[solver] touch_tolerance_m``, its other points moved alike (a sole: see
+        ``rest_pitch``); the move fades out
         between this and twice it. A capture whose contacts drift by a few mm each on its own
         (a floor plane registered 2° off, joint errors that wander) otherwise left a floating
         foot unable to carry the body: the weight went unexplained or through a squeeze of a
