@@ -173,16 +173,19 @@ def test_squat_and_sway_meets_the_targets():
 @pytest.mark.slow
 def test_box_lift_meets_the_targets(tmp_path):
     """Scenario (c), a 4 kg box lifted with hands welded to it, 2 s, as simulated and as a
-    capture would give it (0.5 mm / 0.0015 rad pose jitter; the palms 12 or 18 mm off the box): the
-    hand–object force against the truth, the object's own equations, no squeeze, and every
-    frame's solve converged."""
+    capture would give it (0.5 mm / 0.0015 rad pose jitter; the palms 12 or 18 mm off the box;
+    errors that wander, ``pose_drift``, which pitch the planted soles): the hand–object force
+    against the truth, the object's own equations, no squeeze, and every frame's solve
+    converged. ``pose_drift`` needs the sole pitch (``[contact_law] rest_pitch``): with the
+    soles moved as one its τ ratio is 0.60 against the target 0.5 (pitched: 0.13)."""
     pytest.importorskip("mujoco")
     from pipelines import perturb as P
     from pipelines.validate import run, run_case, scenario_data
 
     cases = run(
-        "c", duration_s=2.0, out_dir=tmp_path, perturbations=["clean", "jitter_lo", "hands_off12"]
-    )["c"]
+        "c", duration_s=2.0, out_dir=tmp_path,
+        perturbations=["clean", "jitter_lo", "hands_off12", "pose_drift"],
+    )["c"]  # fmt: skip
     # the palms 18 mm off the box (past the table's 12): each hand's grasped surface is
     # moved out to it (``hand_calibration_m``); before that, 74 % of the box's weight off
     seq, truth = scenario_data("c", 2.0, tmp_path)
