@@ -339,19 +339,21 @@ class ContactLawConfig:
         it off). After the ground calibration, a foot, the buttocks or a thigh that floats
         above the scene while planted (slower than ``v0``) is given its lowest point at
         ``[solver] touch_tolerance_m``, its other points moved alike (a sole: see
-        ``rest_pitch``); the move fades out
+        ``rest_pitch_rad``); the move fades out
         between this and twice it. A capture whose contacts drift by a few mm each on its own
         (a floor plane registered 2° off, joint errors that wander) otherwise left a floating
         foot unable to carry the body: the weight went unexplained or through a squeeze of a
         carried object (docs/decisions.md#rest-calibration). A foot held still above the
         floor within this is loaded like one resting on it.
-    rest_pitch : whether a planted foot may also rest pitched (default true): the surface
-        moved out to the highest line under the sole along its long axis, so a sole whose
-        heel (or ball) a pose error lifted a few mm rests on both ends, not on its lowest
-        point only; a point moving faster than ``v0`` is not pitched down. Joint errors that
-        wander pitched the soles by 5–9 mm and doubled the torque error
-        (docs/decisions.md#sole-pitch). A heel held still within ``rest_calibration_m`` above
-        the floor, the ball planted, is then loaded like a flat foot.
+    rest_pitch_rad : the largest pitch of a planted sole taken for a capture error, rad
+        (default 0.05, 2.9°; fading out by twice it; 0 turns it off): the surface is moved
+        out to the highest line under the sole along its long axis, so a sole whose heel (or
+        ball) a pose error lifted a few mm rests on both ends, not on its lowest point only;
+        a point moving faster than ``v0`` is not pitched down. Joint errors that wander
+        pitched the soles by up to 2.4° (heels 5–9 mm up) and doubled the torque error; a
+        heel raised on purpose (a deep squat, reaching up) is pitched 6° and more and keeps
+        its height (docs/decisions.md#sole-pitch). A heel held still within this pitch, the
+        ball planted, is loaded like a flat foot.
     object_scene_mu : a known Coulomb friction coefficient between the object and the static
         scene (dimensionless, ≥ 0; None: unknown, the default). A sequence's own
         ``obj_scene_friction`` wins over it. Given, the object–scene points obey Coulomb's
@@ -393,7 +395,7 @@ class ContactLawConfig:
     ground_calibration_m: float = 0.02
     hand_calibration_m: float = 0.02
     rest_calibration_m: float = 0.015
-    rest_pitch: bool = True
+    rest_pitch_rad: float = 0.05
     object_scene_mu: float | None = None
     object_scene_slide_mps: float = 0.01
 
@@ -404,9 +406,6 @@ class ContactLawConfig:
                 isinstance(value, bool) or not isinstance(value, numbers.Real)
             ):
                 raise ValueError(f"contact law: {f.name} must be a number, got {value!r}")
-        if not isinstance(self.rest_pitch, bool):
-            pitch = self.rest_pitch
-            raise ValueError(f"contact law: rest_pitch must be true or false, got {pitch!r}")
         if self.scene_friction_source not in SCENE_FRICTION_SOURCES:
             raise ValueError(
                 f"contact law: scene_friction_source must be one of {SCENE_FRICTION_SOURCES}, "
@@ -426,7 +425,7 @@ class ContactLawConfig:
         if mu is not None and not (isinstance(mu, (int, float)) and np.isfinite(mu) and mu >= 0):
             raise ValueError(f"contact law: object_scene_mu must be a number >= 0, got {mu!r}")
         for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m", "hand_calibration_m",
-                     "rest_calibration_m", "object_scene_slide_mps"):  # fmt: skip
+                     "rest_calibration_m", "rest_pitch_rad", "object_scene_slide_mps"):  # fmt: skip
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 

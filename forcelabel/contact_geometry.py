@@ -239,7 +239,7 @@ def resting_groups(parts, sides) -> np.ndarray:
 
 def resting_gaps_m(
     scene_in: ContactInputs, groups: np.ndarray, tolerance_m: float, limit_m: float,
-    v0_mps: float, soles=(),
+    v0_mps: float, soles=(), pitch_rad: float = 0.0,
 ) -> np.ndarray:  # fmt: skip
     """(T, C) m: per frame, how far the scene's surface is moved out to each point, where its
     body part rests on the scene but floats above it in the capture: the rest calibration.
@@ -247,11 +247,12 @@ def resting_gaps_m(
     Per group of :func:`resting_groups` (``groups`` (C,)) and frame, ``u`` is its lowest
     point's signed distance minus ``tolerance_m`` (the solver's touch tolerance), and every
     point of the group rests ``u`` lower (the part moves as one). A group in ``soles`` (group
-    ids, the feet: :data:`SOLE_PARTS`) may rest pitched instead: each point rests by the
-    highest line under the sole's ``d − tolerance_m`` along its long axis
-    (:func:`_sole_line_m`), so a sole whose heel a pose error lifted rests on heel and ball;
-    by ``u`` again, linearly, as the faster of the line's two points goes from ``v0_mps`` to
-    twice it (a heel rising in push-off keeps its height). The gap is that rest ``r`` where
+    ids, the feet: :data:`SOLE_PARTS`) may rest pitched instead, by up to ``pitch_rad`` (0:
+    never): each point rests by the highest line under the sole's ``d − tolerance_m`` along
+    its long axis (:func:`_sole_line_m`), so a sole whose heel a pose error lifted rests on
+    heel and ball; by ``u`` again, linearly, as the line's pitch goes from ``pitch_rad`` to
+    twice it (a heel truly raised keeps its height) and as the faster of the line's two points
+    goes from ``v0_mps`` to twice it (a heel rising in push-off). The gap is that rest ``r`` where
     ``0 < r ≤ limit_m``, fading linearly to 0 at ``2 limit_m`` (the moved distance stays
     continuous and increasing in the measured one), times how planted the part is: 1 while
     its lowest point moves slower than ``v0_mps`` (the law's sliding speed; its whole
@@ -272,10 +273,11 @@ def resting_gaps_m(
         idx = np.flatnonzero(groups == g)
         low = idx[np.argmin(d[:, idx], axis=1)]
         rest = np.repeat(d[frames, low, None] - tolerance_m, len(idx), axis=1)  # (T, k)
-        if g in soles:
-            line, ends = _sole_line_m(scene_in.points_W[:, idx], d[:, idx] - tolerance_m,
-                                      scene_in.normal[:, idx])  # fmt: skip
+        if g in soles and pitch_rad > 0:
+            line, ends, slope = _sole_line_m(scene_in.points_W[:, idx], d[:, idx] - tolerance_m,
+                                             scene_in.normal[:, idx])  # fmt: skip
             on_line = planted[:, idx][frames[:, None], ends].min(axis=1)  # (T,)
+            on_line = on_line * np.clip(2.0 - slope / np.tan(pitch_rad), 0.0, 1.0)
             rest = rest + on_line[:, None] * (line - rest)
         fade = np.clip(2.0 - rest / limit_m, 0.0, 1.0)
         gaps[:, idx] = np.where(rest > 0, rest * fade, 0.0) * planted[frames, low, None]
@@ -284,14 +286,15 @@ def resting_gaps_m(
 
 def _sole_line_m(
     points_W: np.ndarray, height_m: np.ndarray, normal: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(line (T, k) m, ends (T, 2) int)``: per frame, the highest line under a sole's
-    points' heights ``height_m`` (T, k) along its long axis, at each point, and the two points
-    it passes through: of the lines through two points at least :data:`MIN_SOLE_SPAN_M` apart
-    along the axis that pass under every point, and the flat one through the lowest (its
-    ends both that point), the highest at the points' centroid (where a sole pitched by a
-    pose error rests). The long axis: the principal axis of the points ``points_W``
-    (T, k, 3) m in the tangent plane of their mean ``normal`` (T, k, 3)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(line (T, k) m, ends (T, 2) int, slope (T,))``: per frame, the highest line under a
+    sole's points' heights ``height_m`` (T, k) along its long axis, at each point, the two
+    points it passes through and its slope ``|dh/ds|`` (the tangent of its pitch): of the
+    lines through two points at least :data:`MIN_SOLE_SPAN_M` apart along the axis that pass
+    under every point, and the flat one through the lowest (its ends both that point), the
+    highest at the points' centroid (where a sole pitched by a pose error rests). The long
+    axis: the principal axis of the points ``points_W`` (T, k, 3) m in the tangent plane of
+    their mean ``normal`` (T, k, 3)."""
     from itertools import combinations
 
     n = normal.mean(axis=1)
@@ -306,6 +309,7 @@ def _sole_line_m(
     best = np.repeat(height_m.min(axis=1, keepdims=True), height_m.shape[1], axis=1)
     best_at_centre = best[:, 0].copy()
     ends = np.repeat(np.argmin(height_m, axis=1)[:, None], 2, axis=1)
+    best_slope = np.zeros(len(height_m))
     for i, j in combinations(range(height_m.shape[1]), 2):
         span = s[:, j] - s[:, i]
         spans = np.abs(span) >= MIN_SOLE_SPAN_M
@@ -314,8 +318,8 @@ def _sole_line_m(
         line = centre[:, None] + slope[:, None] * s
         higher = spans & (line <= height_m + 1e-12).all(axis=1) & (centre > best_at_centre)
         best[higher], best_at_centre[higher] = line[higher], centre[higher]
-        ends[higher] = (i, j)
-    return best, ends
+        ends[higher], best_slope[higher] = (i, j), np.abs(slope[higher])
+    return best, ends, best_slope
 
 
 def point_gaps_m(gaps_m: dict | None, sides) -> np.ndarray:

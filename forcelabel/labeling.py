@@ -190,9 +190,10 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
     law = cfg.contact_law
     groups = resting_groups(points.part, points.side)
-    soles = {g for g, part in zip(groups, points.part) if part in SOLE_PARTS and law.rest_pitch}
+    soles = {g for g, part in zip(groups, points.part) if part in SOLE_PARTS}
     rest_gaps = resting_gaps_m(scene_in, groups, cfg.solver.touch_tolerance_m,
-                               law.rest_calibration_m, law.v0_mps, soles)  # fmt: skip
+                               law.rest_calibration_m, law.v0_mps, soles,
+                               law.rest_pitch_rad)  # fmt: skip
     scene_in = surface_moved_out(scene_in, rest_gaps)
     stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset,
                     scene_offset_m=rest_gaps)  # fmt: skip

@@ -13,7 +13,7 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "4726b87bac9c1e08930a5216caaf5d1661b640fd496c3221d0983ea0b2b89663"
+DEFAULT_DIGEST = "1a5ad6aaf4f5bf0528192abd086b0970345224fdbbc93a27fa545b4573c47397"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
 changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3 and ``touch_tolerance_m``
 (defaults that change labels)."""

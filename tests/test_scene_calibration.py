@@ -227,6 +227,8 @@ def test_the_rest_calibration_keeps_the_distance_continuous_and_increasing():
 
 # a sole on the ground plane, along x: two heel points, two ball points, the toe (x, y) m
 SOLE_XY = np.array([[-0.10, 0.02], [-0.10, -0.02], [0.05, 0.03], [0.05, -0.03], [0.10, 0.0]])
+PITCH = 0.05
+"""rad, the default ``[contact_law] rest_pitch_rad``."""
 
 
 def _sole_inputs(heights_m, heel_speed_mps=0.0):
@@ -245,8 +247,9 @@ def _sole_inputs(heights_m, heel_speed_mps=0.0):
 
 
 def test_a_pitched_sole_rests_on_heel_and_ball():
-    """A planted sole whose heels a pose error lifted 7 mm above the touch tolerance, its
-    balls at it and its toe 2 mm above: with ``soles`` the heels are moved down to the
+    """A planted sole whose heels a pose error lifted 7 mm above the touch tolerance (2.7°
+    over the 15 cm from heel to ball), its balls at it and its toe 2 mm above: with ``soles``
+    the heels are moved down to the
     tolerance and the balls stay (the line through heel and ball, under the toe); a toe
     below that line keeps its height. The same sole floating 4 mm more rests on the same line
     4 mm lower. A rising heel (twice ``v0``) is not pitched down; without ``soles`` the sole
@@ -256,7 +259,7 @@ def test_a_pitched_sole_rests_on_heel_and_ball():
     tol, limit, v0 = 0.002, 0.015, 0.05
     groups = np.zeros(5, dtype=np.int64)
     heights = tol + np.array([[0.007, 0.007, 0.0, 0.0, 0.002], [0.011, 0.011, 0.004, 0.004, 0.006]])
-    pitched = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0, soles={0})
+    pitched = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0, {0}, PITCH)
     # the line through heel (x −0.10, 7 mm) and ball (x 0.05, 0) is at −2.3 mm at the toe
     np.testing.assert_allclose(pitched[0], [0.007, 0.007, 0.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(pitched[1], [0.011, 0.011, 0.004, 0.004, 0.004 - 0.007 / 3],
@@ -264,7 +267,7 @@ def test_a_pitched_sole_rests_on_heel_and_ball():
     moved = heights - pitched
     np.testing.assert_allclose(moved[:, :4], tol, atol=1e-12)  # heels and balls rest
     assert (moved[:, 4] >= tol + 0.002 - 1e-12).all()  # the toe, above the line, stays above
-    rising = resting_gaps_m(_sole_inputs(heights, 2 * v0), groups, tol, limit, v0, soles={0})
+    rising = resting_gaps_m(_sole_inputs(heights, 2 * v0), groups, tol, limit, v0, {0}, PITCH)
     np.testing.assert_allclose(rising, [[0.0] * 5, [0.004] * 5], atol=1e-12)
     flat = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0)
     np.testing.assert_allclose(flat, [[0.0] * 5, [0.004] * 5], atol=1e-12)
@@ -281,5 +284,23 @@ def test_a_level_sole_or_one_pitched_across_is_not_pitched():
     level = np.full(5, tol + 0.003)
     rolled = tol + 0.003 + 0.003 * (SOLE_XY[:, 1] > 0)
     for heights in (level, rolled):
-        gaps = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, soles={0})
+        gaps = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, {0}, PITCH)
         np.testing.assert_allclose(gaps, 0.003, atol=1e-12)
+
+
+def test_a_heel_raised_on_purpose_keeps_its_height():
+    """The pitch fades out from ``pitch_rad`` to twice it: heels 11 mm above the balls (4.2°)
+    are pitched down by about half (the slope 0.073 against tan 0.05 = 0.050: weight 0.53),
+    20 mm (7.6°) not at all; with ``pitch_rad`` 0 nothing is pitched."""
+    from forcelabel.contact_geometry import resting_gaps_m
+
+    tol = 0.002
+    groups = np.zeros(5, dtype=np.int64)
+    heights = tol + np.array([[0.011, 0.011, 0.0, 0.0, 0.0], [0.020, 0.020, 0.0, 0.0, 0.0]])
+    gaps = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, {0}, PITCH)
+    weight = 2.0 - (0.011 / 0.15) / np.tan(PITCH)
+    np.testing.assert_allclose(gaps[0, :2], weight * 0.011, atol=1e-12)
+    np.testing.assert_allclose(gaps[1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(gaps[:, 2:], 0.0, atol=1e-12)  # the balls and toe rest
+    off = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, {0}, 0.0)
+    np.testing.assert_allclose(off, 0.0, atol=1e-12)

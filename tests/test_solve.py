@@ -280,7 +280,7 @@ def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     heels = [c for c, n in enumerate(names) if "heel" in n]
     np.testing.assert_allclose(offsets[:, heels], 0.0, atol=1e-4)
     assert 0.001 < offsets.max() < 0.005
-    flat = Config(contact_law=Law(rest_pitch=False), solver=CFG.solver)
+    flat = Config(contact_law=Law(rest_pitch_rad=0.0), solver=CFG.solver)
     np.testing.assert_allclose(label_sequence(seq, flat).arrays["scene_offset_m"], 0.0, atol=1e-9)
     off = Config(
         contact_law=Law(ground_calibration_m=0.0, rest_calibration_m=0.0), solver=CFG.solver
@@ -328,7 +328,7 @@ def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     left = offsets[:, sole["left"]]
     np.testing.assert_allclose(left.min(axis=1), expected, atol=1e-4)
     assert (left.max(axis=1) < expected + 0.0015).all()
-    flat = label_sequence(seq, Config(contact_law=Law(rest_pitch=False), solver=CFG.solver))
+    flat = label_sequence(seq, Config(contact_law=Law(rest_pitch_rad=0.0), solver=CFG.solver))
     np.testing.assert_allclose(flat.arrays["scene_offset_m"][:, sole["left"]], expected, atol=1e-4)
     # the right sole rests: its heels keep their height (its balls pitched down by < 2 mm);
     # no seat point moves

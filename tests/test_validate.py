@@ -176,7 +176,7 @@ def test_box_lift_meets_the_targets(tmp_path):
     capture would give it (0.5 mm / 0.0015 rad pose jitter; the palms 12 or 18 mm off the box;
     errors that wander, ``pose_drift``, which pitch the planted soles): the hand–object force
     against the truth, the object's own equations, no squeeze, and every frame's solve
-    converged. ``pose_drift`` needs the sole pitch (``[contact_law] rest_pitch``): with the
+    converged. ``pose_drift`` needs the sole pitch (``[contact_law] rest_pitch_rad``): with the
     soles moved as one its τ ratio is 0.60 against the target 0.5 (pitched: 0.13)."""
     pytest.importorskip("mujoco")
     from pipelines import perturb as P
