@@ -14,7 +14,9 @@ failure with its reason, error and traceback; the distributions of the root resi
 body weight) and of the object residual force (% object weight), per frame over the dataset
 and per sequence (median), as histograms embedded as base64 PNG; contact statistics per
 object (``info["object"]``); how many sequences have an estimated body mass
-(``meta["body_mass"]``, :mod:`forcelabel.body_mass`); a table of every sequence; the worst
+(``meta["body_mass"]``, :mod:`forcelabel.body_mass`); a table of every sequence, with how far
+the labeller moved the ground, the grasped surfaces and the resting parts' scene to the
+capture (a sequence that needed much is worth a look); the worst
 sequences (largest median
 root residual force) with their :func:`forcelabel.plots.sequence_figure` and a 3-D frame
 (:func:`forcelabel.render.render_png`) written to ``REPORT_files/`` next to the report and
@@ -62,6 +64,7 @@ class SequenceRow:
     root_pct: np.ndarray | None = None  # (T,) % body weight
     obj_pct: np.ndarray | None = None  # (T,) % object weight
     contact: dict = field(default_factory=dict)
+    calibration: dict = field(default_factory=dict)  # see _calibration
 
     @property
     def object(self) -> str:
@@ -166,6 +169,33 @@ def _contact_stats(arrays: dict, weight_N: float, obj_weight_N: float | None) ->
     return out
 
 
+def _calibration(meta: dict, arrays: dict) -> dict:
+    """How far the labeller moved the geometry to the capture (m): the ground
+    (``meta["ground_offset_m"]``), each hand's grasped surface (``meta["hand_offset_m"]``) and
+    the rest calibration (``scene_offset_m``: the share of frames where some resting point
+    was moved 1 mm or more, and the most any was)."""
+    out: dict[str, Any] = {"ground_m": meta.get("ground_offset_m")}
+    out["hands_m"] = {k: v for k, v in (meta.get("hand_offset_m") or {}).items() if v}
+    rest = arrays.get("scene_offset_m")
+    if rest is not None and rest.size:
+        out["rest_share"] = float(np.mean((rest >= 1e-3).any(axis=1)))
+        out["rest_max_m"] = float(rest.max())
+    return out
+
+
+def _calibration_text(c: dict) -> str | None:
+    """One line of :func:`_calibration`'s figures that are 1 mm or more, mm."""
+    parts = []
+    if c.get("ground_m") is not None and abs(c["ground_m"]) >= 1e-3:
+        parts.append(f"ground {1000 * c['ground_m']:+.1f}")
+    for side, gap in sorted((c.get("hands_m") or {}).items()):
+        if gap >= 1e-3:
+            parts.append(f"{side} hand {1000 * gap:.1f}")
+    if c.get("rest_max_m", 0.0) >= 1e-3:
+        parts.append(f"rest ≤ {1000 * c['rest_max_m']:.1f} in {100 * c['rest_share']:.0f} %")
+    return "; ".join(parts) if parts else ("–" if not c else "none")
+
+
 def collect(dataset_dir: str | Path) -> DatasetSummary:
     """Read a dataset folder's manifest and store into one :class:`SequenceRow` per name."""
     from forcelabel.label_store import LabelStoreError, open_dataset
@@ -188,7 +218,8 @@ def collect(dataset_dir: str | Path) -> DatasetSummary:
     stores = _stores(root, manifest)
     if not stores and manifest is None:
         raise ViewError(f"{root}: neither manifest.json nor dataset.h5 nor shards/*.h5 found")
-    keys = ("residual_root", "residual_obj", "lambda_s", "lambda_o", "normal_force_s", "names_o")
+    keys = ("residual_root", "residual_obj", "lambda_s", "lambda_o", "normal_force_s", "names_o",
+            "scene_offset_m")  # fmt: skip
     store_path = stores[0] if len(stores) == 1 else None
     for path in stores:
         try:
@@ -218,6 +249,7 @@ def collect(dataset_dir: str | Path) -> DatasetSummary:
                     row.body_mass_source = meta["body_mass"].get("source", row.body_mass_source)
                     if row.body_mass_kg is None:
                         row.body_mass_kg = meta["body_mass"].get("kg")
+                row.calibration = _calibration(meta, arrays)
                 obj = meta.get("object") or {}
                 row.object_mass_kg = obj.get("mass_kg", row.info.get("object_mass_kg"))
                 if row.body_mass_kg:
@@ -423,6 +455,7 @@ def _all_sequences(summary: DatasetSummary) -> str:
                 _num(r.root_median),
                 _num(q.get("root_force_pct_bw_p95")),
                 _num(q.get("object_force_pct_weight_median")),
+                _e(_calibration_text(r.calibration) if r.in_store else None),
                 _num(q.get("converged")),
                 _num(q.get("passed")),
                 _num(q.get("wall_s"), ".0f"),
@@ -439,6 +472,7 @@ def _all_sequences(summary: DatasetSummary) -> str:
         "root residual median (% BW)",
         "p95 (% BW)",
         "object residual median (% obj. wt)",
+        "geometry moved to the capture (mm; rest: frames)",
         "converged",
         "passed",
         "wall (s)",

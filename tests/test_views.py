@@ -493,6 +493,16 @@ def test_report(files, tmp_path):
         assert link.startswith("REPORT_files/") and (out.parent / link).stat().st_size > 1000
     table = text[text.index("Contacts per object") :]
     assert "<td>box</td>" in table and "<td>none</td>" in table
+    # the geometry moved to the capture: standing_motion's soles are pitched (balls up to
+    # 4 mm above the heels), which the rest calibration takes out in every frame
+    from forcelabel.report import collect
+
+    rest = collect(files["dir"]).rows["stand_a"].calibration
+    stored = np.load(files["npz"])["scene_offset_m"]
+    assert rest["rest_max_m"] == pytest.approx(stored.max()) and 1e-3 < stored.max() < 6e-3
+    assert rest["rest_share"] == 1.0 and rest["hands_m"] == {}
+    assert f"rest ≤ {1000 * rest['rest_max_m']:.1f} in 100 %" in text
+    assert "geometry moved to the capture" in text
 
 
 def test_report_tolerates_odd_or_missing_manifests(files, tmp_path):
