@@ -91,11 +91,11 @@ def cmd_check(args) -> int:
     return 0
 
 
-def _resting_moves(arrays) -> dict[str, np.ndarray]:
+def _resting_moves(arrays, sign: float = 1.0) -> dict[str, np.ndarray]:
     """Per resting part that the rest calibration moved by 1 mm or more somewhere (``"left
     foot"``, ``"buttocks"``, ``"right thigh"``), its largest gap per frame (T,) m over its
     points (the labels' ``scene_offset_m``; a pitched sole's points move by different
-    amounts)."""
+    amounts): out (``sign`` 1) or in (``sign`` −1, the depth a sunk part was given)."""
     from forcelabel.contact_points import point_part, point_side
 
     offsets = arrays.get("scene_offset_m")
@@ -106,7 +106,7 @@ def _resting_moves(arrays) -> dict[str, np.ndarray]:
         part, side = point_part(str(name)), point_side(str(name))
         label = {"foot": f"{side} foot", "seat": f"{side} thigh" if side else "buttocks"}.get(part)
         if label is not None:
-            moves[label] = np.maximum(moves.get(label, 0.0), offsets[:, c])
+            moves[label] = np.maximum(moves.get(label, 0.0), sign * offsets[:, c])
     return {label: gap for label, gap in moves.items() if gap.max() >= 1e-3}
 
 
@@ -177,6 +177,10 @@ def cmd_solve(args) -> int:
         share, most_mm = 100 * (gap_m >= 1e-3).mean(), 1000 * gap_m.max()
         print(f"  {part:12s} scene moved out to it (floating or pitched while planted) in "
               f"{share:.0f} % of frames, at most {most_mm:.1f} mm")  # fmt: skip
+    for part, gap_m in _resting_moves(labels.arrays, -1.0).items():
+        share, most_mm = 100 * (gap_m >= 1e-3).mean(), 1000 * gap_m.max()
+        print(f"  {part:12s} scene moved in to it (sunk deep into it) in {share:.0f} % of "
+              f"frames, at most {most_mm:.1f} mm")  # fmt: skip
     for side, gap_m in (labels.meta.get("hand_offset_m") or {}).items():
         if 1000 * gap_m >= 1.0:
             print(f"  {side + ' hand':12s} object surface moved {1000 * gap_m:.1f} mm out to it")

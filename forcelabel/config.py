@@ -325,7 +325,8 @@ class ContactLawConfig:
         (:meth:`forcelabel.geometry.scene.Scene.shifted`; moving the plane alone would leave
         a seat under a seated capture's buttocks). Only planted points nearest the plane count
         (not soles on a step or a platform); seated with the feet on the floor, the feet are
-        the lowest of them (docs/decisions.md#ground-calibration).
+        the lowest of them (docs/decisions.md#ground-calibration). Under the floor the limit is
+        ``sink_calibration_m`` if larger: feet sunk into the floor stand on it.
     hand_calibration_m : the most a hand's grasped surface is moved out to it, m
         (:func:`forcelabel.contact_geometry.grasp_gap_m`; 0 turns it off). Per hand, the
         median gap between its nearest point and the object over the frames where the object
@@ -354,6 +355,14 @@ class ContactLawConfig:
         heel raised on purpose (a deep squat, reaching up) is pitched 6° and more and keeps
         its height (docs/decisions.md#sole-pitch). A heel held still within this pitch, the
         ball planted, is loaded like a flat foot.
+    sink_calibration_m : the most the scene's surface is moved in to a resting part sunk into
+        it, per part and frame, m (default 0.1; fading out by twice it; 0 turns it off). A
+        foot, the buttocks or a thigh whose lowest point is deeper than the deep-penetration
+        gate's open range (``d1 − 4 / β``, 22 mm at the defaults) is in contact whatever its
+        speed; the surface moves in to it so that the gate stays open. A person sunk 4 cm
+        into a seat (a soft cushion, a seat registered too high) or a capture 4–10 cm under
+        the floor otherwise lost the contact: the root kept 1–100 % BW
+        (docs/decisions.md#sink-calibration).
     object_scene_mu : a known Coulomb friction coefficient between the object and the static
         scene (dimensionless, ≥ 0; None: unknown, the default). A sequence's own
         ``obj_scene_friction`` wins over it. Given, the object–scene points obey Coulomb's
@@ -396,6 +405,7 @@ class ContactLawConfig:
     hand_calibration_m: float = 0.02
     rest_calibration_m: float = 0.015
     rest_pitch_rad: float = 0.05
+    sink_calibration_m: float = 0.1
     object_scene_mu: float | None = None
     object_scene_slide_mps: float = 0.01
 
@@ -425,7 +435,8 @@ class ContactLawConfig:
         if mu is not None and not (isinstance(mu, (int, float)) and np.isfinite(mu) and mu >= 0):
             raise ValueError(f"contact law: object_scene_mu must be a number >= 0, got {mu!r}")
         for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m", "hand_calibration_m",
-                     "rest_calibration_m", "rest_pitch_rad", "object_scene_slide_mps"):  # fmt: skip
+                     "rest_calibration_m", "rest_pitch_rad", "sink_calibration_m",
+                     "object_scene_slide_mps"):  # fmt: skip
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 

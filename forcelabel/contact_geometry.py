@@ -166,16 +166,19 @@ def planted_ground_offset_m(
     ground_z_m: float,
     limit_m: float,
     on_ground: np.ndarray | None = None,
+    below_limit_m: float | None = None,
 ) -> float:
     """How far above the ground plane ``ground_z_m`` the planted points rest, m (< 0: below).
 
     Per frame, the lowest of the points ``points_W`` (T, C, 3) m slower than
     :data:`PLANTED_SPEED_MPS` (``velocity_W`` (T, C, 3) m/s) and, with ``on_ground`` (T, C)
     bool, nearest to the ground plane rather than to another scene surface; the median over
-    the frames that have one. 0 when no frame has one or the median is beyond ``limit_m``:
-    those points do not rest on that ground (a person lying on a bed, seated with the feet off
-    the floor). A person seated with the feet on the floor: the feet are the lowest planted
-    points, the buttocks on the seat are higher, so the offset is the feet's.
+    the frames that have one. 0 when no frame has one or the median is more than ``limit_m``
+    above: those points do not rest on that ground (a person lying on a bed, seated with the
+    feet off the floor); or more than ``below_limit_m`` (default ``limit_m``) below, where
+    they are not standing on it either. A person seated with the feet on the floor: the feet
+    are the lowest planted points, the buttocks on the seat are higher, so the offset is the
+    feet's.
     """
     height = np.asarray(points_W)[..., 2] - ground_z_m
     slow = np.linalg.norm(velocity_W, axis=-1) < PLANTED_SPEED_MPS
@@ -186,7 +189,8 @@ def planted_ground_offset_m(
     if lowest.size == 0:
         return 0.0
     offset = float(np.median(lowest))
-    return offset if abs(offset) <= limit_m else 0.0
+    below = limit_m if below_limit_m is None else below_limit_m
+    return offset if -below <= offset <= limit_m else 0.0
 
 
 def grasp_gap_m(
@@ -238,49 +242,62 @@ def resting_groups(parts, sides) -> np.ndarray:
 
 
 def resting_gaps_m(
-    scene_in: ContactInputs, groups: np.ndarray, tolerance_m: float, limit_m: float,
-    v0_mps: float, soles=(), pitch_rad: float = 0.0,
+    scene_in: ContactInputs, groups: np.ndarray, law: ContactLawConfig, tolerance_m: float,
+    soles=(),
 ) -> np.ndarray:  # fmt: skip
-    """(T, C) m: per frame, how far the scene's surface is moved out to each point, where its
-    body part rests on the scene but floats above it in the capture: the rest calibration.
+    """(T, C) m: per frame, how far the scene's surface is moved out to each point (< 0: in),
+    where its body part rests on the scene but floats above it, or sinks deep into it, in the
+    capture: the rest calibration (``law``'s ``rest_calibration_m``, ``rest_pitch_rad``,
+    ``sink_calibration_m``, ``v0_mps``; ``tolerance_m`` the solver's touch tolerance).
 
     Per group of :func:`resting_groups` (``groups`` (C,)) and frame, ``u`` is its lowest
-    point's signed distance minus ``tolerance_m`` (the solver's touch tolerance), and every
-    point of the group rests ``u`` lower (the part moves as one). A group in ``soles`` (group
-    ids, the feet: :data:`SOLE_PARTS`) may rest pitched instead, by up to ``pitch_rad`` (0:
-    never): each point rests by the highest line under the sole's ``d − tolerance_m`` along
-    its long axis (:func:`_sole_line_m`), so a sole whose heel a pose error lifted rests on
-    heel and ball; by ``u`` again, linearly, as the line's pitch goes from ``pitch_rad`` to
-    twice it (a heel truly raised keeps its height) and as the faster of the line's two points
-    goes from ``v0_mps`` to twice it (a heel rising in push-off). The gap is that rest ``r`` where
-    ``0 < r ≤ limit_m``, fading linearly to 0 at ``2 limit_m`` (the moved distance stays
+    point's signed distance minus ``tolerance_m``, and every point of the group rests ``u``
+    lower (the part moves as one). A group in ``soles`` (group ids, the feet:
+    :data:`SOLE_PARTS`) may rest pitched instead, by up to ``rest_pitch_rad``: each point rests
+    by the highest line under the sole's ``d − tolerance_m`` along its long axis
+    (:func:`_sole_line_m`), so a sole whose heel a pose error lifted rests on heel and ball;
+    by ``u`` again, linearly, as the line's pitch goes from ``rest_pitch_rad`` to twice it (a
+    heel truly raised keeps its height) and as the faster of the line's two points goes from
+    ``v0`` to twice it (a heel rising in push-off). The gap is that rest ``r`` where ``0 < r ≤
+    rest_calibration_m``, fading linearly to 0 at twice it (the moved distance stays
     continuous and increasing in the measured one), times how planted the part is: 1 while
-    its lowest point moves slower than ``v0_mps`` (the law's sliding speed; its whole
-    velocity, so a foot being lifted is not planted from about 0.5 mm up), 0 from twice it,
-    linearly between. So a planted part that floats up to ``limit_m`` rests at the touch
-    tolerance. 0 for points in no group and with ``limit_m`` = 0.
+    its lowest point moves slower than ``v0`` (its whole velocity, so a foot being lifted is
+    not planted from about 0.5 mm up), 0 from twice it, linearly between.
+
+    A part whose lowest point is deeper in the scene than the deep-penetration gate's open
+    range, ``d1 − 4 / β`` (22 mm at the defaults; the gate passes 98 % there), is in contact
+    whatever its speed (a soft cushion, a seat or floor registered too high): the surface is
+    moved in to that depth, by at most ``sink_calibration_m``, fading out by twice it. 0 for
+    points in no group, with both limits 0.
     """
     d = scene_in.signed_distance_m
     T = d.shape[0]
     gaps = np.zeros(d.shape)
-    if limit_m <= 0:
-        return gaps
     frames = np.arange(T)
     groups = np.asarray(groups)
     speed = np.linalg.norm(scene_in.v_rel_mps, axis=-1)  # (T, C) m/s
-    planted = np.clip(2.0 - speed / max(v0_mps, 1e-9), 0.0, 1.0)
+    planted = np.clip(2.0 - speed / max(law.v0_mps, 1e-9), 0.0, 1.0)
+    limit, sink_limit = law.rest_calibration_m, law.sink_calibration_m
+    free = max(law.d1_m - 4.0 / law.beta_per_m, 0.0)  # m, the depth a part may sink to
     for g in np.unique(groups[groups >= 0]):
         idx = np.flatnonzero(groups == g)
         low = idx[np.argmin(d[:, idx], axis=1)]
-        rest = np.repeat(d[frames, low, None] - tolerance_m, len(idx), axis=1)  # (T, k)
-        if g in soles and pitch_rad > 0:
-            line, ends, slope = _sole_line_m(scene_in.points_W[:, idx], d[:, idx] - tolerance_m,
-                                             scene_in.normal[:, idx])  # fmt: skip
-            on_line = planted[:, idx][frames[:, None], ends].min(axis=1)  # (T,)
-            on_line = on_line * np.clip(2.0 - slope / np.tan(pitch_rad), 0.0, 1.0)
-            rest = rest + on_line[:, None] * (line - rest)
-        fade = np.clip(2.0 - rest / limit_m, 0.0, 1.0)
-        gaps[:, idx] = np.where(rest > 0, rest * fade, 0.0) * planted[frames, low, None]
+        if limit > 0:
+            rest = np.repeat(d[frames, low, None] - tolerance_m, len(idx), axis=1)  # (T, k)
+            if g in soles and law.rest_pitch_rad > 0:
+                line, ends, slope = _sole_line_m(
+                    scene_in.points_W[:, idx], d[:, idx] - tolerance_m, scene_in.normal[:, idx]
+                )
+                on_line = planted[:, idx][frames[:, None], ends].min(axis=1)  # (T,)
+                on_line = on_line * np.clip(2.0 - slope / np.tan(law.rest_pitch_rad), 0.0, 1.0)
+                rest = rest + on_line[:, None] * (line - rest)
+            fade = np.clip(2.0 - rest / limit, 0.0, 1.0)
+            gaps[:, idx] = np.where(rest > 0, rest * fade, 0.0) * planted[frames, low, None]
+        if sink_limit > 0:
+            depth = d[frames, low] + free  # < 0: deeper than the gate's open range
+            sunk = depth < 0
+            sink = depth * np.clip(2.0 + depth / sink_limit, 0.0, 1.0)
+            gaps[:, idx] = np.where(sunk[:, None], sink[:, None], gaps[:, idx])
     return gaps
 
 

@@ -184,16 +184,16 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         # (the scene's first surface; not those on a seat or a step), moves the whole scene
         on_ground = scene.nearest_surface(motion[0]) == 0
         ground_z = seq.scene.ground_z_m
-        offset = planted_ground_offset_m(motion[0], motion[1], ground_z, limit, on_ground)
+        # a capture under the floor is calibrated as deep as a part may be sunk into it
+        below = max(limit, cfg.contact_law.sink_calibration_m)
+        offset = planted_ground_offset_m(motion[0], motion[1], ground_z, limit, on_ground, below)
         scene = scene.shifted(offset)
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
     law = cfg.contact_law
     groups = resting_groups(points.part, points.side)
     soles = {g for g, part in zip(groups, points.part) if part in SOLE_PARTS}
-    rest_gaps = resting_gaps_m(scene_in, groups, cfg.solver.touch_tolerance_m,
-                               law.rest_calibration_m, law.v0_mps, soles,
-                               law.rest_pitch_rad)  # fmt: skip
+    rest_gaps = resting_gaps_m(scene_in, groups, law, cfg.solver.touch_tolerance_m, soles)
     scene_in = surface_moved_out(scene_in, rest_gaps)
     stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset,
                     scene_offset_m=rest_gaps)  # fmt: skip

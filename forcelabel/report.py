@@ -173,13 +173,15 @@ def _calibration(meta: dict, arrays: dict) -> dict:
     """How far the labeller moved the geometry to the capture (m): the ground
     (``meta["ground_offset_m"]``), each hand's grasped surface (``meta["hand_offset_m"]``) and
     the rest calibration (``scene_offset_m``: the share of frames where some resting point
-    was moved 1 mm or more, and the most any was)."""
+    was moved out 1 mm or more, and the most any was; the same for the moves in to a part
+    sunk into the scene)."""
     out: dict[str, Any] = {"ground_m": meta.get("ground_offset_m")}
     out["hands_m"] = {k: v for k, v in (meta.get("hand_offset_m") or {}).items() if v}
     rest = arrays.get("scene_offset_m")
     if rest is not None and rest.size:
-        out["rest_share"] = float(np.mean((rest >= 1e-3).any(axis=1)))
-        out["rest_max_m"] = float(rest.max())
+        for key, moved in (("rest", rest), ("sink", -rest)):
+            out[f"{key}_share"] = float(np.mean((moved >= 1e-3).any(axis=1)))
+            out[f"{key}_max_m"] = float(max(moved.max(), 0.0))
     return out
 
 
@@ -191,8 +193,10 @@ def _calibration_text(c: dict) -> str | None:
     for side, gap in sorted((c.get("hands_m") or {}).items()):
         if gap >= 1e-3:
             parts.append(f"{side} hand {1000 * gap:.1f}")
-    if c.get("rest_max_m", 0.0) >= 1e-3:
-        parts.append(f"rest ≤ {1000 * c['rest_max_m']:.1f} in {100 * c['rest_share']:.0f} %")
+    for key in ("rest", "sink"):
+        if c.get(f"{key}_max_m", 0.0) >= 1e-3:
+            most, share = 1000 * c[f"{key}_max_m"], 100 * c[f"{key}_share"]
+            parts.append(f"{key} ≤ {most:.1f} in {share:.0f} %")
     return "; ".join(parts) if parts else ("–" if not c else "none")
 
 
@@ -472,7 +476,7 @@ def _all_sequences(summary: DatasetSummary) -> str:
         "root residual median (% BW)",
         "p95 (% BW)",
         "object residual median (% obj. wt)",
-        "geometry moved to the capture (mm; rest: frames)",
+        "geometry moved to the capture (mm; rest, sink: frames)",
         "converged",
         "passed",
         "wall (s)",

@@ -33,7 +33,9 @@ forth over the scene, skating feet, :func:`slide`; ``grasp_slide8``: the object 
 out of the grasp, :func:`slide_in_grasp`; ``tilt2``: the capture tilted 2° sideways against the
 floor and gravity, one sole floating about 5 mm and the other sinking, :func:`tilt`; ``pose_drift``:
 capture errors that wander instead of jittering, 3 mm / 0.008 rad correlated over 0.4 s,
-:func:`jitter`, the feet floating and sinking by up to about 9 mm each on its own) and several at
+:func:`jitter`, the feet floating and sinking by up to about 9 mm each on its own; ``lower40``: the
+capture 40 mm under the floor, beyond the ground calibration's 2 cm; ``seat_sink40``: the seated
+person 40 mm into the seat, :func:`raise_seat`) and several at
 once (``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
 off, ``jitter_lo``; ``all_in``: the default body, 15 mm down, palms 10 mm in, ``jitter_lo``).
 """
@@ -64,6 +66,8 @@ period (s) along world x (y: 0.7 × the frequency)."""
 GRASP_SLIDE_M, GRASP_SLIDE_PERIOD_S = 0.008, 3.0
 """``grasp_slide8`` (a variant): the object slides this far (m) in and out of the grasp with
 this period (s) (:func:`slide_in_grasp`)."""
+SEAT_SINK_M = 0.04
+"""``seat_sink40`` (a variant): how far the seated person sinks into the seat, m."""
 TILT_RAD = np.radians(2.0)
 """``tilt2`` (a variant): the capture's tilt against the floor and gravity, rad."""
 DRIFT = (0.003, 0.008, 0.4)
@@ -233,6 +237,19 @@ def shift_up(seq_arrays: dict, dz_m: float) -> dict:
     """The whole capture moved by ``dz_m`` (m, world z; < 0 down); the ground and any scene
     stay."""
     return _moved(seq_arrays, np.array([0.0, 0.0, float(dz_m)]))
+
+
+def raise_seat(seq_arrays: dict, dz_m: float) -> dict:
+    """The static scene's mesh or voxel grid (a seat) moved ``dz_m`` up (m, world z); the
+    capture and the ground plane stay: a seated person sunk ``dz_m`` into the seat, as into a
+    soft cushion, or a seat registered that much too high. Without a scene mesh or grid, the
+    arrays as given."""
+    a = _copy(seq_arrays)
+    if "scene_verts" in a:
+        a["scene_verts"] = np.asarray(a["scene_verts"], float) + [0.0, 0.0, float(dz_m)]
+    if "scene_origin" in a:
+        a["scene_origin"] = np.asarray(a["scene_origin"], float) + [0.0, 0.0, float(dz_m)]
+    return a
 
 
 def slide(seq_arrays: dict, amp_m: float = SLIDE_M, period_s: float = SLIDE_PERIOD_S) -> dict:
@@ -609,6 +626,8 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tilt2": tilt2,
     "tilt2_jit": _then(tilt2, jitter_lo),
     "pose_drift": pose_drift,
+    "lower40": _shifted(-0.04),
+    "seat_sink40": lambda seq_arrays, rng=None: raise_seat(seq_arrays, SEAT_SINK_M),
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
 }
@@ -617,6 +636,8 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
 _HANDS = ("hands_off", "hands_in", "grasp_", "all_")
 NEEDS_OBJECT = frozenset(n for n in (*PERTURBATIONS, *VARIANTS) if n.startswith(_HANDS))
 """Perturbations that apply only to sequences with an object."""
+NEEDS_SCENE = frozenset({"seat_sink40"})
+"""Perturbations that apply only to sequences with a scene mesh or voxel grid."""
 NOISY = frozenset(
     {"jitter_lo", "jitter_hi", "jitter_mid", "pose_drift"}
     | {n for n in VARIANTS if n.endswith("_jit")}

@@ -567,6 +567,7 @@ def run(
             for n in data
             for p in perts
             if p not in P.NEEDS_OBJECT or "obj_verts" in data[n][0]
+            if p not in P.NEEDS_SCENE or {"scene_verts", "scene_origin"} & set(data[n][0])
             if p not in FRICTION_CASES
         ] + [(n, p) for n in data for p in perts if p in FRICTION_CASES and props(n).push]
         cases_dir = None if out_dir is None else root / "cases"

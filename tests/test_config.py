@@ -13,7 +13,7 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "1a5ad6aaf4f5bf0528192abd086b0970345224fdbbc93a27fa545b4573c47397"
+DEFAULT_DIGEST = "07706a65bfaeee5907fea68e7c50edc4e2129cef1d1e32248201bf43e8907eaa"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
 changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3 and ``touch_tolerance_m``
 (defaults that change labels)."""

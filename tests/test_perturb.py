@@ -297,3 +297,23 @@ def test_drift_is_correlated_noise_of_the_stated_rms():
     assert abs(np.mean(jittered[1:] * jittered[:-1]) / np.mean(jittered**2)) < 0.2
     np.testing.assert_array_equal(P.perturb("pose_drift", arrays, seed=7)["root_pos"],
                                   out["root_pos"])  # fmt: skip
+
+
+def test_raise_seat_moves_only_the_scene_mesh_or_grid():
+    """``seat_sink40``: the scene mesh or voxel grid 40 mm up, the capture and the ground plane
+    where they were (the seated person 40 mm into the seat); without a scene, no change."""
+    arrays = with_box_at_left_palm(12)
+    verts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.4]])
+    meshed = dict(arrays, scene_verts=verts, scene_faces=np.array([[0, 1, 2], [0, 1, 3]]))
+    gridded = dict(arrays, scene_occupancy=np.ones((2, 2, 2), bool),
+                   scene_origin=np.array([0.0, 0.0, 0.1]), scene_voxel_size=np.array(0.2))
+    for seq, key in ((meshed, "scene_verts"), (gridded, "scene_origin")):
+        out = P.perturb("seat_sink40", seq)
+        moved = np.asarray(out[key]) - np.asarray(seq[key])
+        np.testing.assert_allclose(moved[..., 2], P.SEAT_SINK_M)
+        np.testing.assert_allclose(moved[..., :2], 0.0)
+        np.testing.assert_array_equal(out["root_pos"], seq["root_pos"])
+    plain = P.perturb("seat_sink40", arrays)
+    for key, value in arrays.items():
+        np.testing.assert_array_equal(plain[key], value)
+    assert "seat_sink40" in P.NEEDS_SCENE and "lower40" not in P.NEEDS_SCENE

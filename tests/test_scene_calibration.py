@@ -155,6 +155,14 @@ def test_scene_shifted_and_translated_surfaces():
         Scene([]).nearest_surface(pts)
 
 
+def _law(limit_m=0.015, v0_mps=0.05, pitch_rad=0.05, sink_m=0.1):
+    """The contact law's rest-calibration settings (the defaults unless given)."""
+    from forcelabel.contact_law import ContactLawConfig
+
+    return ContactLawConfig(rest_calibration_m=limit_m, v0_mps=v0_mps, rest_pitch_rad=pitch_rad,
+                            sink_calibration_m=sink_m)  # fmt: skip
+
+
 def _foot_inputs(height_m, speed_mps):
     """ContactInputs of two feet (2 sole points each, the second 1 cm higher) and a knee over
     a ground plane, per frame the feet's lowest points at ``height_m`` (T,) moving along x at
@@ -198,14 +206,14 @@ def test_a_planted_floating_foot_is_moved_to_the_touch_tolerance():
     heights = np.array([0.001, 0.008, 0.017, 0.0245, 0.04, 0.008, 0.008, 0.008])
     speeds = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.05, 0.075, 0.1])
     groups = resting_groups(PARTS, SIDES)
-    gaps = resting_gaps_m(_foot_inputs(heights, speeds), groups, tol, limit, v0)
+    gaps = resting_gaps_m(_foot_inputs(heights, speeds), groups, _law(limit, v0), tol)
     left = [0.0, 0.006, 0.015, 0.0225 * 0.5, 0.0, 0.006, 0.003, 0.0]
     np.testing.assert_allclose(gaps[:, 0], left, atol=1e-12)
     np.testing.assert_array_equal(gaps[:, 1], gaps[:, 0])  # the sole moves as one
     # the right foot is 5 cm higher: beyond twice the limit (3 cm) in every frame
     np.testing.assert_array_equal(gaps[:, 2:4], 0.0)
     np.testing.assert_array_equal(gaps[:, 4], 0.0)  # the knee is in no group
-    assert not resting_gaps_m(_foot_inputs(heights, speeds), groups, tol, 0.0, v0).any()
+    assert not resting_gaps_m(_foot_inputs(heights, speeds), groups, _law(0.0, v0), tol).any()
 
 
 def test_the_rest_calibration_keeps_the_distance_continuous_and_increasing():
@@ -216,7 +224,7 @@ def test_the_rest_calibration_keeps_the_distance_continuous_and_increasing():
     tol, limit = 0.002, 0.015
     d = np.linspace(-0.01, 0.05, 6001)
     inputs = _foot_inputs(d, np.zeros_like(d))
-    gaps = resting_gaps_m(inputs, resting_groups(PARTS, SIDES), tol, limit, 0.05)
+    gaps = resting_gaps_m(inputs, resting_groups(PARTS, SIDES), _law(limit, 0.05), tol)
     moved = d - gaps[:, 0]
     assert np.all(np.diff(moved) >= -1e-15)
     assert np.abs(np.diff(moved)).max() < 3.01 * (d[1] - d[0])  # no jump: slope ≤ 3 in the fade
@@ -259,7 +267,7 @@ def test_a_pitched_sole_rests_on_heel_and_ball():
     tol, limit, v0 = 0.002, 0.015, 0.05
     groups = np.zeros(5, dtype=np.int64)
     heights = tol + np.array([[0.007, 0.007, 0.0, 0.0, 0.002], [0.011, 0.011, 0.004, 0.004, 0.006]])
-    pitched = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0, {0}, PITCH)
+    pitched = resting_gaps_m(_sole_inputs(heights), groups, _law(limit, v0), tol, {0})
     # the line through heel (x −0.10, 7 mm) and ball (x 0.05, 0) is at −2.3 mm at the toe
     np.testing.assert_allclose(pitched[0], [0.007, 0.007, 0.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(pitched[1], [0.011, 0.011, 0.004, 0.004, 0.004 - 0.007 / 3],
@@ -267,9 +275,9 @@ def test_a_pitched_sole_rests_on_heel_and_ball():
     moved = heights - pitched
     np.testing.assert_allclose(moved[:, :4], tol, atol=1e-12)  # heels and balls rest
     assert (moved[:, 4] >= tol + 0.002 - 1e-12).all()  # the toe, above the line, stays above
-    rising = resting_gaps_m(_sole_inputs(heights, 2 * v0), groups, tol, limit, v0, {0}, PITCH)
+    rising = resting_gaps_m(_sole_inputs(heights, 2 * v0), groups, _law(limit, v0), tol, {0})
     np.testing.assert_allclose(rising, [[0.0] * 5, [0.004] * 5], atol=1e-12)
-    flat = resting_gaps_m(_sole_inputs(heights), groups, tol, limit, v0)
+    flat = resting_gaps_m(_sole_inputs(heights), groups, _law(limit, v0), tol)
     np.testing.assert_allclose(flat, [[0.0] * 5, [0.004] * 5], atol=1e-12)
 
 
@@ -284,7 +292,7 @@ def test_a_level_sole_or_one_pitched_across_is_not_pitched():
     level = np.full(5, tol + 0.003)
     rolled = tol + 0.003 + 0.003 * (SOLE_XY[:, 1] > 0)
     for heights in (level, rolled):
-        gaps = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, {0}, PITCH)
+        gaps = resting_gaps_m(_sole_inputs(heights), groups, _law(), tol, {0})
         np.testing.assert_allclose(gaps, 0.003, atol=1e-12)
 
 
@@ -297,10 +305,33 @@ def test_a_heel_raised_on_purpose_keeps_its_height():
     tol = 0.002
     groups = np.zeros(5, dtype=np.int64)
     heights = tol + np.array([[0.011, 0.011, 0.0, 0.0, 0.0], [0.020, 0.020, 0.0, 0.0, 0.0]])
-    gaps = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, {0}, PITCH)
+    gaps = resting_gaps_m(_sole_inputs(heights), groups, _law(), tol, {0})
     weight = 2.0 - (0.011 / 0.15) / np.tan(PITCH)
     np.testing.assert_allclose(gaps[0, :2], weight * 0.011, atol=1e-12)
     np.testing.assert_allclose(gaps[1], 0.0, atol=1e-12)
     np.testing.assert_allclose(gaps[:, 2:], 0.0, atol=1e-12)  # the balls and toe rest
-    off = resting_gaps_m(_sole_inputs(heights), groups, tol, 0.015, 0.05, {0}, 0.0)
+    off = resting_gaps_m(_sole_inputs(heights), groups, _law(pitch_rad=0.0), tol, {0})
     np.testing.assert_allclose(off, 0.0, atol=1e-12)
+
+
+def test_a_part_sunk_deep_into_the_scene_gets_the_surface_moved_in():
+    """A resting part whose lowest point is deeper than the deep-penetration gate's open
+    range (``d1 − 4/β`` = 22 mm at the defaults) gets the surface moved in to that depth, as
+    one, moving or not, by at most ``sink_calibration_m`` (0.1 m), fading out by twice it;
+    shallower sinking is left to the law, and 0 turns it off. The moved distance stays
+    continuous and increasing in the measured one."""
+    from forcelabel.contact_geometry import resting_gaps_m, resting_groups
+
+    tol, free = 0.002, 0.03 - 4.0 / 500.0
+    d = np.linspace(-0.25, 0.0, 2501)
+    groups = resting_groups(PARTS, SIDES)
+    for speed in (0.0, 1.0):  # m/s: a part sinking into a cushion as it sits down
+        gaps = resting_gaps_m(_foot_inputs(d, np.full_like(d, speed)), groups, _law(), tol)
+        moved = d - gaps[:, 0]
+        np.testing.assert_array_equal(gaps[:, 1], gaps[:, 0])  # the part moves as one
+        np.testing.assert_allclose(moved[(d >= -free - 0.1) & (d <= -free)], -free, atol=1e-12)
+        np.testing.assert_allclose(gaps[d > -free, 0], 0.0, atol=1e-12)
+        np.testing.assert_allclose(moved[d <= -free - 0.2], d[d <= -free - 0.2], atol=1e-12)
+        assert np.all(np.diff(moved) >= -1e-15)
+    off = resting_gaps_m(_foot_inputs(d, np.zeros_like(d)), groups, _law(sink_m=0.0), tol)
+    np.testing.assert_allclose(off[d < 0.0, :2], 0.0, atol=1e-12)  # the left foot, sunk

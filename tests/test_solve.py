@@ -307,6 +307,48 @@ def test_floating_feet_are_put_back_on_the_ground(tmp_path, capsys):
     assert by_feet.quality["root_force_pct_bw_median"] < 0.1
 
 
+def test_a_capture_under_the_floor_is_put_back_on_it(tmp_path, capsys):
+    """Standing with the whole capture 60 mm under the floor, beyond the deep-penetration
+    gate's open range (22 mm) and the 2 cm a floating capture is calibrated by: the ground
+    moves down to the planted soles (under the floor the limit is ``sink_calibration_m``),
+    and the feet carry m g. Without the ground calibration each planted sole gets the floor
+    moved in to it, to the gate's open range (``scene_offset_m`` −38 mm at its lowest point),
+    and carries m g as well; with neither, the gate is closed (it passes 3e-7 at 60 mm) and
+    the root keeps the weight."""
+    from forcelabel.contact_law import ContactLawConfig as Law
+    from forcelabel.sequence import validate_sequence
+    from pipelines.synthetic import standing_motion
+
+    motion = standing_motion(20)
+    motion["root_pos"] = motion["root_pos"] - np.array([0.0, 0.0, 0.060])
+    seq = validate_sequence(motion, "sunk")
+    weight = float(seq.body_mass_kg) * G
+    labels = label_sequence(seq, CFG)
+    assert labels.meta["ground_offset_m"] == pytest.approx(-0.060, abs=1e-6)
+    np.testing.assert_allclose(labels.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
+    assert labels.quality["root_force_pct_bw_median"] < 0.1
+    per_part = Config(contact_law=Law(ground_calibration_m=0.0), solver=CFG.solver)
+    by_parts = label_sequence(seq, per_part)
+    offsets = by_parts.arrays["scene_offset_m"]
+    free = per_part.contact_law.d1_m - 4.0 / per_part.contact_law.beta_per_m  # 22 mm
+    for side in ("left", "right"):
+        sole = [c for c, n in enumerate(by_parts.arrays["names_s"])
+                if point_side(str(n)) == side and point_part(str(n)) == "foot"]  # fmt: skip
+        assert (offsets[:, sole] < 0).all()  # moved in
+    np.testing.assert_allclose(by_parts.arrays["lambda_s"].sum(axis=1)[:, 2], weight, rtol=1e-3)
+    assert by_parts.quality["root_force_pct_bw_median"] < 0.1
+    assert offsets.min() == pytest.approx(-(0.060 - free), abs=2e-3)  # the lowest point's move
+    neither = Config(contact_law=Law(ground_calibration_m=0.0, sink_calibration_m=0.0),
+                     solver=CFG.solver)  # fmt: skip
+    assert label_sequence(seq, neither).quality["root_force_pct_bw_median"] > 50.0
+    path, toml = tmp_path / "sunk.npz", tmp_path / "cfg.toml"
+    write_npz(path, motion)
+    toml.write_text("[contact_law]\nground_calibration_m = 0.0\n")
+    assert main(["solve", str(path), "--config", str(toml), "-o", str(tmp_path / "l.npz")]) == 0
+    assert "left foot    scene moved in to it (sunk deep into it) in 100 % of frames" in \
+        capsys.readouterr().out  # fmt: skip
+
+
 def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     """Standing, the capture tilted 2.2° sideways about the right sole (a floor plane
     registered off by that): the left sole floats 8.5 mm, beyond the 5 mm buffer, which the
