@@ -173,6 +173,14 @@ def cmd_solve(args) -> int:
     offset_mm = 1000 * labels.meta["ground_offset_m"]
     if abs(offset_mm) >= 1.0:
         print(f"  ground       moved {offset_mm:+.1f} mm to where the planted points rest")
+    planted = labels.meta.get("planted_height_m")
+    if planted is not None and abs(1000 * planted - offset_mm) >= 5.0:
+        law = cfg.contact_law
+        print(f"  ground       the planted points rest {1000 * planted:+.1f} mm from the ground "
+              f"plane, beyond the calibration's limits (+{1000 * law.ground_calibration_m:.0f} "
+              f"/ −{1000 * max(law.ground_calibration_m, law.sink_calibration_m):.0f} mm, "
+              "[contact_law] ground_calibration_m / sink_calibration_m): not moved; if the "
+              "capture floats or sinks that much, raise them")  # fmt: skip
     for part, gap_m in _resting_moves(labels.arrays).items():
         share, most_mm = 100 * (gap_m >= 1e-3).mean(), 1000 * gap_m.max()
         print(f"  {part:12s} scene moved out to it (floating or pitched while planted) in "

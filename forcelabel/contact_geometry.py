@@ -160,6 +160,22 @@ def object_scene_inputs(obj_dyn, points_O_m: np.ndarray, scene) -> ContactInputs
     )
 
 
+def planted_ground_height_m(
+    points_W: np.ndarray, velocity_W: np.ndarray, ground_z_m: float,
+    on_ground: np.ndarray | None = None,
+) -> float | None:  # fmt: skip
+    """How far above the ground plane ``ground_z_m`` the planted points rest, m (< 0: below),
+    whatever the limits: :func:`planted_ground_offset_m`'s median, None when no frame has a
+    planted point."""
+    height = np.asarray(points_W)[..., 2] - ground_z_m
+    slow = np.linalg.norm(velocity_W, axis=-1) < PLANTED_SPEED_MPS
+    if on_ground is not None:
+        slow &= np.asarray(on_ground, dtype=bool)
+    lowest = np.where(slow, height, np.inf).min(axis=1)
+    lowest = lowest[np.isfinite(lowest)]
+    return float(np.median(lowest)) if lowest.size else None
+
+
 def planted_ground_offset_m(
     points_W: np.ndarray,
     velocity_W: np.ndarray,
@@ -180,15 +196,9 @@ def planted_ground_offset_m(
     are the lowest planted points, the buttocks on the seat are higher, so the offset is the
     feet's.
     """
-    height = np.asarray(points_W)[..., 2] - ground_z_m
-    slow = np.linalg.norm(velocity_W, axis=-1) < PLANTED_SPEED_MPS
-    if on_ground is not None:
-        slow &= np.asarray(on_ground, dtype=bool)
-    lowest = np.where(slow, height, np.inf).min(axis=1)
-    lowest = lowest[np.isfinite(lowest)]
-    if lowest.size == 0:
+    offset = planted_ground_height_m(points_W, velocity_W, ground_z_m, on_ground)
+    if offset is None:
         return 0.0
-    offset = float(np.median(lowest))
     below = limit_m if below_limit_m is None else below_limit_m
     return offset if -below <= offset <= limit_m else 0.0
 

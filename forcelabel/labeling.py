@@ -26,6 +26,7 @@ from forcelabel.contact_geometry import (
     grasp_gap_m,
     hand_contact_inputs,
     object_scene_inputs,
+    planted_ground_height_m,
     planted_ground_offset_m,
     point_gaps_m,
     push_reaction_sources,
@@ -137,6 +138,10 @@ class Stages:
     ground_offset_m: float = 0.0
     """How far the static scene (ground plane, mesh, grid) was moved to the planted points
     (m, up > 0; :meth:`forcelabel.geometry.scene.Scene.shifted`)."""
+    planted_height_m: float | None = None
+    """How far above the ground plane the planted points rest, m, before the ground
+    calibration and whatever its limits (None: no planted point on it;
+    :func:`forcelabel.contact_geometry.planted_ground_height_m`)."""
     scene_offset_m: np.ndarray | None = None
     """(T, Cs) m, per frame how far the scene's surface was moved out to each scene point
     where its part (a foot, the buttocks, a thigh) rests on the scene but floats above it (the
@@ -177,7 +182,7 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     g = float(np.linalg.norm(seq.gravity_mps2))
     points = body.scene_points
     motion = point_motion(body, dyn, points.joint, points.offset_m)  # p, ṗ, p̈ (W)
-    offset, limit = 0.0, cfg.contact_law.ground_calibration_m
+    offset, limit, planted_height = 0.0, cfg.contact_law.ground_calibration_m, None
     scene = Scene.from_sequence(seq)
     if seq.scene.ground_z_m is not None and limit > 0:
         # the capture's height error, from the planted points resting on the ground plane
@@ -187,6 +192,7 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         # a capture under the floor is calibrated as deep as a part may be sunk into it
         below = max(limit, cfg.contact_law.sink_calibration_m)
         offset = planted_ground_offset_m(motion[0], motion[1], ground_z, limit, on_ground, below)
+        planted_height = planted_ground_height_m(motion[0], motion[1], ground_z, on_ground)
         scene = scene.shifted(offset)
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
@@ -196,7 +202,7 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     rest_gaps = resting_gaps_m(scene_in, groups, law, cfg.solver.touch_tolerance_m, soles)
     scene_in = surface_moved_out(scene_in, rest_gaps)
     stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset,
-                    scene_offset_m=rest_gaps)  # fmt: skip
+                    scene_offset_m=rest_gaps, planted_height_m=planted_height)  # fmt: skip
     obj = seq.obj
     if obj is None:
         return stages
@@ -366,6 +372,7 @@ def _assemble(
         "body_mass": mass_record(st.body.segments, st.body.total_mass_kg),
         "object": None if st.obj_body is None else st.obj_body.describe(),
         "ground_offset_m": st.ground_offset_m,
+        "planted_height_m": st.planted_height_m,
         "hand_offset_m": st.hand_offset_m,
         "object_scene_mu": st.object_scene_mu,
         "object_scene_mu_source": st.object_scene_mu_source,

@@ -349,6 +349,31 @@ def test_a_capture_under_the_floor_is_put_back_on_it(tmp_path, capsys):
         capsys.readouterr().out  # fmt: skip
 
 
+def test_a_capture_floating_beyond_the_limit_is_reported_with_its_height(tmp_path, capsys):
+    """Standing with the capture 30 mm up, beyond the 2 cm a floating capture is calibrated by
+    (feet held off the floor look the same): the labels fail, and ``forcelabel solve`` says
+    where the planted points rest (``meta["planted_height_m"]``) and which limit to raise;
+    raised to 4 cm, the ground moves up to them and the labels pass."""
+    from pipelines.synthetic import standing_motion
+
+    motion = standing_motion(20)
+    motion["root_pos"] = motion["root_pos"] + np.array([0.0, 0.0, 0.030])
+    path, out, toml = tmp_path / "up.npz", tmp_path / "l.npz", tmp_path / "cfg.toml"
+    write_npz(path, motion)
+    assert main(["solve", str(path), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "the planted points rest +30.0 mm from the ground plane, beyond" in printed
+    assert "quality      FAIL" in printed
+    meta = json.loads(str(np.load(out)["meta"]))
+    assert meta["planted_height_m"] == pytest.approx(0.030, abs=1e-6)
+    assert meta["ground_offset_m"] == 0.0
+    toml.write_text("[contact_law]\nground_calibration_m = 0.04\n")
+    assert main(["solve", str(path), "--config", str(toml), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "ground       moved +30.0 mm" in printed and "quality      PASS" in printed
+    assert "beyond the calibration's limits" not in printed
+
+
 def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
     """Standing, the capture tilted 2.2° sideways about the right sole (a floor plane
     registered off by that): the left sole floats 8.5 mm, beyond the 5 mm buffer, which the
