@@ -196,11 +196,18 @@ def planted_ground_offset_m(
     are the lowest planted points, the buttocks on the seat are higher, so the offset is the
     feet's.
     """
-    offset = planted_ground_height_m(points_W, velocity_W, ground_z_m, on_ground)
-    if offset is None:
-        return 0.0
+    height = planted_ground_height_m(points_W, velocity_W, ground_z_m, on_ground)
+    return ground_offset_within(height, limit_m, below_limit_m)
+
+
+def ground_offset_within(
+    height_m: float | None, limit_m: float, below_limit_m: float | None = None
+) -> float:
+    """The ground calibration's offset, m, from the planted points' height ``height_m``
+    (:func:`planted_ground_height_m`): that height where it is at most ``limit_m`` above the
+    ground and ``below_limit_m`` (default ``limit_m``) below it, else 0 (and 0 for None)."""
     below = limit_m if below_limit_m is None else below_limit_m
-    return offset if -below <= offset <= limit_m else 0.0
+    return height_m if height_m is not None and -below <= height_m <= limit_m else 0.0
 
 
 def grasp_gap_m(

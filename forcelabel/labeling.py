@@ -24,10 +24,10 @@ from forcelabel.contact_geometry import (
     SOLE_PARTS,
     ContactInputs,
     grasp_gap_m,
+    ground_offset_within,
     hand_contact_inputs,
     object_scene_inputs,
     planted_ground_height_m,
-    planted_ground_offset_m,
     point_gaps_m,
     push_reaction_sources,
     resting_gaps_m,
@@ -191,8 +191,8 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         ground_z = seq.scene.ground_z_m
         # a capture under the floor is calibrated as deep as a part may be sunk into it
         below = max(limit, cfg.contact_law.sink_calibration_m)
-        offset = planted_ground_offset_m(motion[0], motion[1], ground_z, limit, on_ground, below)
         planted_height = planted_ground_height_m(motion[0], motion[1], ground_z, on_ground)
+        offset = ground_offset_within(planted_height, limit, below)
         scene = scene.shifted(offset)
     source = cfg.contact_law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
