@@ -130,6 +130,12 @@ class Stages:
     dyn: object
     weight_N: float
     scene_in: ContactInputs
+    scene_offset_m: np.ndarray
+    """(T, Cs) m, per frame how far the scene's surface was moved out to each scene point
+    (< 0: in) where its part (a foot, the buttocks, a thigh) rests on the scene but floats
+    above it, rests pitched (a sole) or sinks deep into it: the rest calibration
+    (:func:`forcelabel.contact_geometry.resting_gaps_m`), after ``ground_offset_m``;
+    ``scene_in`` is already moved."""
     hand_in: ContactInputs | None = None
     obj_body: object = None
     obj_dyn: object = None
@@ -142,11 +148,6 @@ class Stages:
     """How far above the ground plane the planted points rest, m, before the ground
     calibration and whatever its limits (None: no planted point on it;
     :func:`forcelabel.contact_geometry.planted_ground_height_m`)."""
-    scene_offset_m: np.ndarray | None = None
-    """(T, Cs) m, per frame how far the scene's surface was moved out to each scene point
-    where its part (a foot, the buttocks, a thigh) rests on the scene but floats above it (the
-    rest calibration, :func:`forcelabel.contact_geometry.resting_gaps_m`), after
-    ``ground_offset_m``."""
     hand_offset_m: dict | None = None
     """Per hand (``"left"``, ``"right"``), how far the object's surface was moved out to it,
     m (:func:`forcelabel.contact_geometry.grasp_gap_m`); None without an object."""
@@ -201,8 +202,8 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     soles = {g for g, part in zip(groups, points.part) if part in SOLE_PARTS}
     rest_gaps = resting_gaps_m(scene_in, groups, law, cfg.solver.touch_tolerance_m, soles)
     scene_in = surface_moved_out(scene_in, rest_gaps)
-    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, ground_offset_m=offset,
-                    scene_offset_m=rest_gaps, planted_height_m=planted_height)  # fmt: skip
+    stages = Stages(body, dyn, body.total_mass_kg * g, scene_in, rest_gaps,
+                    ground_offset_m=offset, planted_height_m=planted_height)  # fmt: skip
     obj = seq.obj
     if obj is None:
         return stages
@@ -346,7 +347,7 @@ def _assemble(
         residual_root=tau[:, TAU_ROOT],
         residual_obj=residual_obj,
         normal_force_s=normal_s,
-        scene_offset_m=st.scene_offset_m if st.scene_offset_m is not None else np.zeros((T, Cs)),
+        scene_offset_m=st.scene_offset_m,
     )
     quality = quality_summary(
         tau[:, TAU_ROOT],

@@ -277,9 +277,8 @@ def compare(labels: dict, truth: dict, stages=None) -> dict:
         off = ~truth["foot_contact"][:, foot]
         off[:TRIM_FRAMES] = off[-TRIM_FRAMES:] = False
         if stages is not None and mask.any():  # and clear of the law's contact buffer
-            height = stages.scene_in.signed_distance_m
-            if stages.scene_offset_m is not None:  # as captured: before the rest calibration
-                height = height + stages.scene_offset_m
+            # as captured: before the rest calibration
+            height = stages.scene_in.signed_distance_m + stages.scene_offset_m
             height = height[:, mask].min(axis=1)
             off &= height > FOOT_OFF_CLEARANCE_M
         if off.any() and mask.any():
