@@ -192,6 +192,10 @@ def cmd_solve(args) -> int:
     for side, gap_m in (labels.meta.get("hand_offset_m") or {}).items():
         if 1000 * gap_m >= 1.0:
             print(f"  {side + ' hand':12s} object surface moved {1000 * gap_m:.1f} mm out to it")
+    object_mm = 1000 * (labels.meta.get("object_offset_m") or 0.0)
+    if object_mm >= 1.0:
+        print(f"  {'object':12s} scene moved {object_mm:.1f} mm out to it (floating where it "
+              "rests on it)")  # fmt: skip
     verdict = "PASS" if q["passed"] else "FAIL"
     print(f"  quality      {verdict} ({q['pass_rule']})")
     print(f"wrote {out}")

@@ -335,6 +335,13 @@ class ContactLawConfig:
         moved out by the gap (a capture's hand pose or object mesh off by it). A hand floating
         more than ``d0`` off a carried box can push on it only through the gate's tail, and
         18 mm off it could not hold it (docs/decisions.md#hand-calibration).
+    object_calibration_m : the most an object's scene surface is moved out to it, m
+        (:func:`forcelabel.contact_geometry.object_rest_gap_m`; 0 turns it off). The median
+        height of the object's lowest point over the frames (at least half a second of them)
+        where it is within this of the scene and not rising or sinking: the object's scene
+        surface is then moved out by it in every frame. A pushed box registered 5 mm over the
+        floor otherwise hung from the hands: hand force off by its whole weight, ground force
+        by 11–27 % BW (docs/decisions.md#object-calibration).
     rest_calibration_m : the most the scene's surface is moved out to a body part resting on
         it, per part and frame, m (:func:`forcelabel.contact_geometry.resting_gaps_m`; 0 turns
         it off). After the ground calibration, a foot, the buttocks or a thigh that floats
@@ -403,6 +410,7 @@ class ContactLawConfig:
     scene_friction_source: str = "required_force"
     ground_calibration_m: float = 0.02
     hand_calibration_m: float = 0.02
+    object_calibration_m: float = 0.02
     rest_calibration_m: float = 0.015
     rest_pitch_rad: float = 0.05
     sink_calibration_m: float = 0.1
@@ -435,8 +443,8 @@ class ContactLawConfig:
         if mu is not None and not (isinstance(mu, (int, float)) and np.isfinite(mu) and mu >= 0):
             raise ValueError(f"contact law: object_scene_mu must be a number >= 0, got {mu!r}")
         for name in ("d0_m", "d1_m", "v0_mps", "ground_calibration_m", "hand_calibration_m",
-                     "rest_calibration_m", "rest_pitch_rad", "sink_calibration_m",
-                     "object_scene_slide_mps"):  # fmt: skip
+                     "object_calibration_m", "rest_calibration_m", "rest_pitch_rad",
+                     "sink_calibration_m", "object_scene_slide_mps"):  # fmt: skip
             if not getattr(self, name) >= 0:
                 raise ValueError(f"contact law: {name} must be >= 0, got {getattr(self, name)}")
 
@@ -642,12 +650,13 @@ class SolverConfig:
             )
         if self.method == "force_first" and any(float(v) != 0.0 for v in self.prior_target):
             raise ValueError(
-                "config [solver]: prior_target is the NLP's (method = \"nlp\"); the force-first "
+                'config [solver]: prior_target is the NLP\'s (method = "nlp"); the force-first '
                 "solve pulls every coefficient to its lower bound, got "
                 f"{list(self.prior_target)}"
             )
-        low, high = tuple(float(v) for v in self.coefficient_min), tuple(
-            float(v) for v in self.coefficient_max
+        low, high = (
+            tuple(float(v) for v in self.coefficient_min),
+            tuple(float(v) for v in self.coefficient_max),
         )
         if len(low) != 4 or len(high) != 3 or min(low) < 0 or low[0] <= 0 or low[1] <= 0:
             raise ValueError(

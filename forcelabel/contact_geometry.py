@@ -235,6 +235,39 @@ def grasp_gap_m(
     return gaps
 
 
+OBJECT_REST_MIN_S = 0.5
+"""An object must rest on (or slide along) the scene for this long, s, before
+:func:`object_rest_gap_m` takes its height over the scene for a registration error."""
+
+
+def object_rest_gap_m(obj_scene: ContactInputs, limit_m: float, min_frames: int) -> float:
+    """How far an object floats above the static scene where it rests on it, m.
+
+    Per frame, the object's lowest point (the least ``signed_distance_m`` of
+    ``obj_scene``, its scene candidates) and that point's speed along the surface normal. The
+    frames where the point is within ``limit_m`` of the surface (above or below it) and moves
+    along the normal slower than :data:`PLANTED_SPEED_MPS` rest on the scene: a box standing
+    or pushed along the floor (one being lifted or set down leaves or nears it faster). The
+    median gap over those frames where there are at least ``min_frames``; 0 for fewer, a
+    median ≤ 0 (touching or sunk: the law's buffer and deep-penetration gate handle those) or
+    ``limit_m`` = 0. An object mesh or pose registered a few mm too high otherwise leaves a
+    box on the floor unable to stand on it: the hands carried its whole weight.
+    """
+    distance = np.asarray(obj_scene.signed_distance_m)
+    if limit_m <= 0 or distance.size == 0:
+        return 0.0
+    frames = np.arange(len(distance))
+    lowest = distance.argmin(axis=1)
+    gap = distance[frames, lowest]
+    normal_speed = np.abs(
+        np.sum(obj_scene.v_rel_mps[frames, lowest] * obj_scene.normal[frames, lowest], axis=-1)
+    )
+    resting = (np.abs(gap) <= limit_m) & (normal_speed < PLANTED_SPEED_MPS)
+    if resting.sum() < max(min_frames, 1):
+        return 0.0
+    return max(float(np.median(gap[resting])), 0.0)
+
+
 RESTING_PARTS = ("foot", "seat")
 """Parts (:func:`forcelabel.layout.part_of_joint`) whose points the rest calibration moves the
 scene out to (:func:`resting_gaps_m`): soles, buttocks and thighs; not hands or the back,
@@ -412,8 +445,7 @@ def sliding_push_N(object_force_W, object_scene, mu: float, law: ContactLawConfi
     return ramp[..., None] * (object_force_W - scene), speed > law.object_scene_slide_mps
 
 
-def push_reaction_sources(push_N, slides, body_mass_kg: float, object_mass_kg: float,
-                          hand_source):
+def push_reaction_sources(push_N, slides, body_mass_kg: float, object_mass_kg: float, hand_source):
     """How a sliding object's push (:func:`sliding_push_N`: ``push_N`` (..., 3) N, ``slides``
     (...) bool) turns the static-friction sources (NumPy or torch): ``(body_shift (..., 3),
     hand_source (..., Co, 3))``, m/s². The feet's source ``a_com − g`` gains
@@ -458,4 +490,3 @@ def slide_ramp(speed_mps, threshold_mps: float):
     [0.0, 0.5, 1.0]
     """
     return (speed_mps / threshold_mps - 1.0).clip(0.0, 1.0)
-

@@ -21,11 +21,13 @@ from forcelabel.body import build_body
 from forcelabel.body_mass import mass_record
 from forcelabel.config import Config
 from forcelabel.contact_geometry import (
+    OBJECT_REST_MIN_S,
     SOLE_PARTS,
     ContactInputs,
     grasp_gap_m,
     ground_offset_within,
     hand_contact_inputs,
+    object_rest_gap_m,
     object_scene_inputs,
     planted_ground_height_m,
     point_gaps_m,
@@ -151,6 +153,9 @@ class Stages:
     hand_offset_m: dict | None = None
     """Per hand (``"left"``, ``"right"``), how far the object's surface was moved out to it,
     m (:func:`forcelabel.contact_geometry.grasp_gap_m`); None without an object."""
+    object_offset_m: float = 0.0
+    """How far the object's scene surface was moved out to it, m, in every frame
+    (:func:`forcelabel.contact_geometry.object_rest_gap_m`); 0 without an object."""
     object_scene_mu: float | None = None
     """The known object–scene Coulomb friction (None: unknown), from
     :func:`object_scene_friction`; ``object_scene_mu_source`` says where it came from."""
@@ -222,7 +227,14 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     )
     hand_in = hand_contact_inputs(body, dyn, moving, obj_dyn.acom_W, seq.gravity_mps2)
     candidates = object_candidate_points(obj_body, obj.verts_m, obj.faces)
-    stages.obj_scene_in = object_scene_inputs(obj_dyn, candidates, scene)
+    obj_scene_in = object_scene_inputs(obj_dyn, candidates, scene)
+    # an object floating over the scene it rests on: its scene surface moved out to it
+    min_frames = int(round(OBJECT_REST_MIN_S * seq.fps_hz))
+    law = cfg.contact_law
+    stages.object_offset_m = object_rest_gap_m(obj_scene_in, law.object_calibration_m, min_frames)
+    stages.obj_scene_in = surface_moved_out(
+        obj_scene_in, np.full(len(obj_scene_in.names), stages.object_offset_m)
+    )
     # a hand floating off a carried object: its grasped surface moved out to it
     carried = stages.obj_scene_in.signed_distance_m.min(axis=1) > cfg.contact_law.d0_m
     sides = body.hand_points.side
@@ -234,8 +246,9 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         # the feet's friction holds the body against a push the known friction fixes
         push, slides = sliding_push_N(obj_dyn.wrench_W[:, WRENCH_FORCE], stages.obj_scene_in,
                                       stages.object_scene_mu, cfg.contact_law)  # fmt: skip
-        shift, on_hand = push_reaction_sources(push, slides, body.total_mass_kg,
-                                               obj_body.mass_kg, stages.hand_in.friction_source)
+        shift, on_hand = push_reaction_sources(
+            push, slides, body.total_mass_kg, obj_body.mass_kg, stages.hand_in.friction_source
+        )
         shifted = scene_in.friction_source + shift[:, None, :]
         stages.scene_in = dataclasses.replace(scene_in, friction_source=shifted)
         stages.hand_in = dataclasses.replace(stages.hand_in, friction_source=on_hand)
@@ -375,6 +388,7 @@ def _assemble(
         "ground_offset_m": st.ground_offset_m,
         "planted_height_m": st.planted_height_m,
         "hand_offset_m": st.hand_offset_m,
+        "object_offset_m": st.object_offset_m,
         "object_scene_mu": st.object_scene_mu,
         "object_scene_mu_source": st.object_scene_mu_source,
         "solver": {

@@ -171,12 +171,13 @@ def _contact_stats(arrays: dict, weight_N: float, obj_weight_N: float | None) ->
 
 def _calibration(meta: dict, arrays: dict) -> dict:
     """How far the labeller moved the geometry to the capture (m): the ground
-    (``meta["ground_offset_m"]``), each hand's grasped surface (``meta["hand_offset_m"]``) and
-    the rest calibration (``scene_offset_m``: the share of frames where some resting point
-    was moved out 1 mm or more, and the most any was; the same for the moves in to a part
-    sunk into the scene)."""
+    (``meta["ground_offset_m"]``), each hand's grasped surface (``meta["hand_offset_m"]``), the
+    object's scene surface (``meta["object_offset_m"]``) and the rest calibration
+    (``scene_offset_m``: the share of frames where some resting point was moved out 1 mm or
+    more, and the most any was; the same for the moves in to a part sunk into the scene)."""
     out: dict[str, Any] = {"ground_m": meta.get("ground_offset_m")}
     out["hands_m"] = {k: v for k, v in (meta.get("hand_offset_m") or {}).items() if v}
+    out["object_m"] = meta.get("object_offset_m") or 0.0
     rest = arrays.get("scene_offset_m")
     if rest is not None and rest.size:
         for key, moved in (("rest", rest), ("sink", -rest)):
@@ -193,6 +194,8 @@ def _calibration_text(c: dict) -> str | None:
     for side, gap in sorted((c.get("hands_m") or {}).items()):
         if gap >= 1e-3:
             parts.append(f"{side} hand {1000 * gap:.1f}")
+    if c.get("object_m", 0.0) >= 1e-3:
+        parts.append(f"object {1000 * c['object_m']:.1f}")
     for key in ("rest", "sink"):
         if c.get(f"{key}_max_m", 0.0) >= 1e-3:
             most, share = 1000 * c[f"{key}_max_m"], 100 * c[f"{key}_share"]

@@ -35,7 +35,9 @@ floor and gravity, one sole floating about 5 mm and the other sinking, :func:`ti
 capture errors that wander instead of jittering, 3 mm / 0.008 rad correlated over 0.4 s,
 :func:`jitter`, the feet floating and sinking by up to about 9 mm each on its own; ``lower40``: the
 capture 40 mm under the floor, beyond the ground calibration's 2 cm; ``seat_sink40``: the seated
-person 40 mm into the seat, :func:`raise_seat`) and several at
+person 40 mm into the seat, :func:`raise_seat`; ``obj_float6``, ``obj_float6_jit``,
+``obj_sink20``: the object alone 6 mm over the floor, also with ``jitter_lo``, or 20 mm into it,
+:func:`raise_object`) and several at
 once (``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
 off, ``jitter_lo``; ``all_in``: the default body, 15 mm down, palms 10 mm in, ``jitter_lo``).
 """
@@ -68,6 +70,10 @@ GRASP_SLIDE_M, GRASP_SLIDE_PERIOD_S = 0.008, 3.0
 this period (s) (:func:`slide_in_grasp`)."""
 SEAT_SINK_M = 0.04
 """``seat_sink40`` (a variant): how far the seated person sinks into the seat, m."""
+OBJECT_FLOAT_M = 0.006
+"""``obj_float6`` (a variant): how far the object alone is registered over the floor, m."""
+OBJECT_SINK_M = 0.02
+"""``obj_sink20`` (a variant): how far the object alone is registered into the floor, m."""
 TILT_RAD = np.radians(2.0)
 """``tilt2`` (a variant): the capture's tilt against the floor and gravity, rad."""
 DRIFT = (0.003, 0.008, 0.4)
@@ -249,6 +255,15 @@ def raise_seat(seq_arrays: dict, dz_m: float) -> dict:
         a["scene_verts"] = np.asarray(a["scene_verts"], float) + [0.0, 0.0, float(dz_m)]
     if "scene_origin" in a:
         a["scene_origin"] = np.asarray(a["scene_origin"], float) + [0.0, 0.0, float(dz_m)]
+    return a
+
+
+def raise_object(seq_arrays: dict, dz_m: float) -> dict:
+    """The object alone moved ``dz_m`` up (m, world z; ``obj_trans``); the person, the ground
+    and any scene stay: an object registered too high (floating over the floor it stands or
+    slides on) or too low (sunk into it); its grasped faces move along with it."""
+    a = _copy(seq_arrays)
+    a["obj_trans"] = np.asarray(a["obj_trans"], float) + [0.0, 0.0, float(dz_m)]
     return a
 
 
@@ -627,13 +642,16 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tilt2_jit": _then(tilt2, jitter_lo),
     "pose_drift": pose_drift,
     "lower40": _shifted(-0.04),
+    "obj_float6": lambda seq_arrays, rng=None: raise_object(seq_arrays, OBJECT_FLOAT_M),
+    "obj_float6_jit": _then(lambda a, rng=None: raise_object(a, OBJECT_FLOAT_M), jitter_lo),
+    "obj_sink20": lambda seq_arrays, rng=None: raise_object(seq_arrays, -OBJECT_SINK_M),
     "seat_sink40": lambda seq_arrays, rng=None: raise_seat(seq_arrays, SEAT_SINK_M),
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
 }
 """Held-out-like perturbations (other sizes, several at once; see the module docstring):
 ``python -m pipelines.validate --perturb variants``."""
-_HANDS = ("hands_off", "hands_in", "grasp_", "all_")
+_HANDS = ("hands_off", "hands_in", "grasp_", "all_", "obj_")
 NEEDS_OBJECT = frozenset(n for n in (*PERTURBATIONS, *VARIANTS) if n.startswith(_HANDS))
 """Perturbations that apply only to sequences with an object."""
 NEEDS_SCENE = frozenset({"seat_sink40"})

@@ -435,6 +435,7 @@ class DynamicTerms:
         self.templates = templates
         self._ground: dict[str, float] = {}
         self._hands: dict[str, dict] = {}
+        self._objects: dict[str, float] = {}
         self._cfg: dict[str, object] = {}
         self.rest_offsets: dict[str, np.ndarray] = {}
         self._stores = [open_dataset(store) for store in core.paths]
@@ -444,6 +445,7 @@ class DynamicTerms:
                 meta = ds.attrs(name)["meta"]
                 self._ground[name] = float(meta.get("ground_offset_m", 0.0))
                 self._hands[name] = meta.get("hand_offset_m") or {}
+                self._objects[name] = float(meta.get("object_offset_m", 0.0))
                 self._cfg[name] = cfg
                 self.rest_offsets[name] = np.asarray(meta["body"]["rest_offsets_m"], float)
         self._shared: dict[str, DynamicLoss] = {}
@@ -456,9 +458,10 @@ class DynamicTerms:
         if key is None:
             template = self.templates[name]
             cfg = self._cfg[name]
-            hands = json.dumps(self._hands[name], sort_keys=True)  # the same hand calibration
+            # the same hand and object calibrations
+            calibration = json.dumps([self._hands[name], self._objects[name]], sort_keys=True)
             digest = hashlib.sha256(
-                (description_digest(template) + cfg.digest() + hands).encode()
+                (description_digest(template) + cfg.digest() + calibration).encode()
             ).hexdigest()
             key = self._key[name] = (digest, self._ground[name])
         if key not in self._losses:
@@ -467,7 +470,7 @@ class DynamicTerms:
             if base is None:
                 base = DynamicLoss(
                     template, self.core.window, cfg=self._cfg[name], ground_offset_m=key[1],
-                    hand_offset_m=self._hands[name],
+                    hand_offset_m=self._hands[name], object_offset_m=self._objects[name],
                 ).to(self.dtype)  # fmt: skip
                 self._shared[key[0]] = base
                 loss = base

@@ -13,10 +13,10 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "07706a65bfaeee5907fea68e7c50edc4e2129cef1d1e32248201bf43e8907eaa"
+DEFAULT_DIGEST = "e45ff488e1220fa96500b04a4a7b681c85f351002192926959057749f407f64e"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
-changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3 and ``touch_tolerance_m``
-(defaults that change labels)."""
+changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3, ``touch_tolerance_m``, the
+rest, pitch, sink and object calibrations (defaults that change labels)."""
 
 
 def test_toml_round_trip_and_defaults(tmp_path):

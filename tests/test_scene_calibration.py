@@ -335,3 +335,48 @@ def test_a_part_sunk_deep_into_the_scene_gets_the_surface_moved_in():
         assert np.all(np.diff(moved) >= -1e-15)
     off = resting_gaps_m(_foot_inputs(d, np.zeros_like(d)), groups, _law(sink_m=0.0), tol)
     np.testing.assert_allclose(off[d < 0.0, :2], 0.0, atol=1e-12)  # the left foot, sunk
+
+
+def _box_bottom_inputs(height_m, vertical_speed_mps, slide_mps=0.3):
+    """ContactInputs of a box's four bottom corners over a ground plane: per frame at
+    ``height_m`` (T,), one corner 2 mm higher, moving up at ``vertical_speed_mps`` (T,) and
+    sliding along x at ``slide_mps`` (a box pushed along the floor)."""
+    from forcelabel.contact_geometry import ContactInputs
+
+    h = np.asarray(height_m, float)
+    n = len(h)
+    z = np.stack([h + 0.002, h, h, h], axis=1)
+    points = np.zeros((n, 4, 3))
+    points[..., 2] = z
+    vel = np.zeros((n, 4, 3))
+    vel[..., 0] = slide_mps
+    vel[..., 2] = np.asarray(vertical_speed_mps, float)[:, None]
+    normal = np.broadcast_to([0.0, 0.0, 1.0], (n, 4, 3)).copy()
+    zeros = np.zeros((n, 4, 3))
+    return ContactInputs(tuple("abcd"), points, zeros, points, normal, z, vel, zeros, None,
+                         "object_scene")  # fmt: skip
+
+
+def test_an_object_floating_over_the_floor_it_slides_on_gets_the_surface_moved_out():
+    """A pushed box 6 mm up (with ±1 mm of noise) is given the median height of its lowest
+    corner; one being lifted (rising faster than the planted speed), one resting for fewer
+    frames than asked, one beyond the limit and one sunk into the floor get none."""
+    from forcelabel.contact_geometry import PLANTED_SPEED_MPS, object_rest_gap_m
+
+    rng = np.random.default_rng(0)
+    h = 0.006 + rng.uniform(-0.001, 0.001, 30)
+    still = np.zeros(30)
+    assert object_rest_gap_m(_box_bottom_inputs(h, still), 0.02, 15) == pytest.approx(
+        np.median(h), abs=1e-12
+    )
+    rising = np.full(30, 1.5 * PLANTED_SPEED_MPS)
+    assert object_rest_gap_m(_box_bottom_inputs(h, rising), 0.02, 15) == 0.0
+    assert object_rest_gap_m(_box_bottom_inputs(h, still), 0.02, 31) == 0.0
+    assert object_rest_gap_m(_box_bottom_inputs(h + 0.02, still), 0.02, 15) == 0.0
+    assert object_rest_gap_m(_box_bottom_inputs(-h, still), 0.02, 15) == 0.0
+    assert object_rest_gap_m(_box_bottom_inputs(h, still), 0.0, 15) == 0.0
+    # half the frames lifted 30 cm: the resting half alone sets it
+    lifted = np.where(np.arange(30) < 15, h, 0.3)
+    assert object_rest_gap_m(_box_bottom_inputs(lifted, still), 0.02, 15) == pytest.approx(
+        np.median(h[:15]), abs=1e-12
+    )

@@ -219,3 +219,45 @@ def test_matrix_to_quat_round_trips():
     want *= np.where(want[:, 3:] < 0, -1.0, 1.0)
     sign = np.sign(np.sum(q * want, axis=1, keepdims=True))  # w = 0: either sign
     np.testing.assert_allclose(q * sign, want, atol=1e-9)
+
+
+def test_a_sliding_box_floating_over_the_floor_uses_the_labellers_object_calibration(cases):
+    """The sliding box of :func:`test_a_box_sliding_with_a_known_friction_turns_the_feet_s_friction`
+    registered 6 mm over the floor: the labeller moves the box's floor out to it
+    (``object_offset_m``, :func:`forcelabel.contact_geometry.object_rest_gap_m`), so it still
+    slides there and its push turns the feet's friction. Given that calibration the torch
+    residual is the NumPy one; without it, the box hovers and the residual differs."""
+    from forcelabel.config import Config
+    from forcelabel.labeling import prepare_stages
+    from forcelabel.sequence import validate_sequence
+    from tests.helpers import box_mesh
+
+    seq, Q, lab = _inputs(cases["sub1_none_001"])
+    T, half, lift = len(Q), 0.15, 0.006
+    t = np.arange(T) / seq.fps_hz
+    verts, faces = box_mesh(half)
+    arrays = dict(
+        obj_verts=verts, obj_faces=faces, obj_rot=np.tile(np.eye(3), (T, 1, 1)),
+        obj_trans=np.c_[0.6 + 0.05 * t, np.zeros(T), np.full(T, half + lift)],
+        obj_scale=np.ones(T), obj_mass=np.array(10.0), obj_scene_friction=np.array(0.3),
+        fps=np.array(seq.fps_hz), root_pos=seq.root_pos_m, root_orient=seq.root_orient,
+        pose_body=seq.pose_body, rest_offsets=seq.rest_offsets_m,
+        body_mass=np.array(seq.body_mass_kg),
+    )  # fmt: skip
+    template = validate_sequence(arrays, "box_sliding_floating")
+    offset = prepare_stages(template, Config(), None).object_offset_m
+    assert offset == pytest.approx(lift, abs=2e-4)
+    A = lab["A"].copy()
+    A[..., 2] = 500.0  # static friction at every scene point (ρ, N/m)
+    B = np.zeros((T, 12, 4))
+    reference = dynamic_residual(template, Q, lab["tau"], A, B)
+    W = reference.weight_N
+    rest = _t(lab["scene_offset_m"])
+    inputs = (_t(Q), _t(lab["tau"]), _t(A), _t(B), _t(arrays["obj_rot"]), _t(arrays["obj_trans"]))
+    residuals = {}
+    for given in (offset, 0.0):
+        loss = DynamicLoss(template, T, ground_offset_m=_offset(cases["sub1_none_001"]),
+                           object_offset_m=given)  # fmt: skip
+        residuals[given] = loss(*inputs, scene_offset_m=rest).residual[0].numpy()
+    np.testing.assert_allclose(residuals[offset], reference.residual, atol=RELATIVE * W)
+    assert np.abs(residuals[0.0] - reference.residual).max() > 1e-3 * W

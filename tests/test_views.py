@@ -500,7 +500,7 @@ def test_report(files, tmp_path):
     rest = collect(files["dir"]).rows["stand_a"].calibration
     stored = np.load(files["npz"])["scene_offset_m"]
     assert rest["rest_max_m"] == pytest.approx(stored.max()) and 1e-3 < stored.max() < 6e-3
-    assert rest["rest_share"] == 1.0 and rest["hands_m"] == {}
+    assert rest["rest_share"] == 1.0 and rest["hands_m"] == {} and rest["object_m"] == 0.0
     assert f"rest ≤ {1000 * rest['rest_max_m']:.1f} in 100 %" in text
     assert "geometry moved to the capture" in text
 

@@ -137,6 +137,9 @@ class DynamicLoss(nn.Module):
         ``ground_offset_m``; 0: none).
     hand_offset_m : the labeller's hand calibration, per hand (``"left"``, ``"right"``) how
         far the object's surface was moved out to it, m (meta ``hand_offset_m``; None: none).
+    object_offset_m : the labeller's object calibration, how far the object's scene surface
+        was moved out to it, m (meta ``object_offset_m``; 0: none). It matters where the
+        object slides with a known friction (the push's reaction).
     root_actuated : count ``τ``'s root rows (default False: the root has no actuator).
     grid_spacing_m : the signed-distance grids' spacing for meshes and voxel scenes, m.
     body_model_file : as for :func:`forcelabel.labeling.label_sequence`.
@@ -150,6 +153,7 @@ class DynamicLoss(nn.Module):
         *,
         ground_offset_m: float = 0.0,
         hand_offset_m: dict | None = None,
+        object_offset_m: float = 0.0,
         root_actuated: bool = False,
         grid_spacing_m: float = 0.01,
         body_model_file=None,
@@ -190,6 +194,7 @@ class DynamicLoss(nn.Module):
                 self.object_scene_mu = float(mu)
                 candidates = object_candidate_points(obj_body, obj.verts_m, obj.faces)
                 self.register_buffer("object_points_O_m", torch.as_tensor(candidates))
+        self.object_offset_m = float(object_offset_m)
         gaps = point_gaps_m(hand_offset_m, body.hand_points.side)
         self.register_buffer("hand_gap_m", torch.as_tensor(gaps))
 
@@ -269,10 +274,14 @@ class DynamicLoss(nn.Module):
                 hand_in = surface_moved_out(hand_in, self.hand_gap_m.to(h.dtype))
             if self.object_scene_mu is not None:  # a sliding object's push turns the friction
                 points = self.object_points_O_m.to(a_com.dtype)
+                on_scene = object_scene_inputs(obj_motion, points, self.scene)
+                if self.object_offset_m:
+                    gap = torch.full(points.shape[:1], self.object_offset_m, dtype=a_com.dtype,
+                                     device=a_com.device)  # fmt: skip
+                    on_scene = surface_moved_out(on_scene, gap)
                 push, slides = sliding_push_N(
-                    self.object_mass_kg * (a_com - gravity),
-                    object_scene_inputs(obj_motion, points, self.scene),
-                    self.object_scene_mu, self.cfg.contact_law,
+                    self.object_mass_kg * (a_com - gravity), on_scene, self.object_scene_mu,
+                    self.cfg.contact_law,
                 )  # fmt: skip
                 shift, on_hand = push_reaction_sources(
                     push, slides, self.body_mass_kg, self.object_mass_kg, hand_in.friction_source
