@@ -230,7 +230,6 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     obj_scene_in = object_scene_inputs(obj_dyn, candidates, scene)
     # an object floating over the scene it rests on: its scene surface moved out to it
     min_frames = int(round(OBJECT_REST_MIN_S * seq.fps_hz))
-    law = cfg.contact_law
     stages.object_offset_m = object_rest_gap_m(obj_scene_in, law.object_calibration_m, min_frames)
     stages.obj_scene_in = surface_moved_out(
         obj_scene_in, np.full(len(obj_scene_in.names), stages.object_offset_m)

@@ -585,6 +585,10 @@ def _shifted(dz_m: float):
     return lambda seq_arrays, rng=None: shift_up(seq_arrays, dz_m)
 
 
+def _object_raised(dz_m: float):
+    return lambda seq_arrays, rng=None: raise_object(seq_arrays, dz_m)
+
+
 def slide2(seq_arrays: dict, rng: np.random.Generator | None = None) -> dict:
     """:func:`slide` at its defaults (±2 cm, period 4 s)."""
     return slide(seq_arrays)
@@ -642,9 +646,9 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tilt2_jit": _then(tilt2, jitter_lo),
     "pose_drift": pose_drift,
     "lower40": _shifted(-0.04),
-    "obj_float6": lambda seq_arrays, rng=None: raise_object(seq_arrays, OBJECT_FLOAT_M),
-    "obj_float6_jit": _then(lambda a, rng=None: raise_object(a, OBJECT_FLOAT_M), jitter_lo),
-    "obj_sink20": lambda seq_arrays, rng=None: raise_object(seq_arrays, -OBJECT_SINK_M),
+    "obj_float6": _object_raised(OBJECT_FLOAT_M),
+    "obj_float6_jit": _then(_object_raised(OBJECT_FLOAT_M), jitter_lo),
+    "obj_sink20": _object_raised(-OBJECT_SINK_M),
     "seat_sink40": lambda seq_arrays, rng=None: raise_seat(seq_arrays, SEAT_SINK_M),
     "all_off": _then(default_body, lift8, hands_off12, jitter_lo),
     "all_in": _then(default_body, lower15, hands_in10, jitter_lo),
