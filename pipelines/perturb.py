@@ -35,7 +35,8 @@ floor and gravity, one sole floating about 5 mm and the other sinking, :func:`ti
 capture errors that wander instead of jittering, 3 mm / 0.008 rad correlated over 0.4 s,
 :func:`jitter`, the feet floating and sinking by up to about 9 mm each on its own; ``lower40``: the
 capture 40 mm under the floor, beyond the ground calibration's 2 cm; ``seat_sink40``: the seated
-person 40 mm into the seat, :func:`raise_seat`; ``obj_float6``, ``obj_float6_jit``,
+person 40 mm into the seat, :func:`raise_seat`; ``ankle_roll2``: both ankles rolled 2° the same
+way, a foot-orientation error, :func:`roll_ankles`; ``obj_float6``, ``obj_float6_jit``,
 ``obj_sink20``: the object alone 6 mm over the floor, also with ``jitter_lo``, or 20 mm into it,
 :func:`raise_object`) and several at
 once (``*_jit``: one defect then ``jitter_lo``; ``all_off``: the default body, 8 mm up, palms 12 mm
@@ -70,6 +71,8 @@ GRASP_SLIDE_M, GRASP_SLIDE_PERIOD_S = 0.008, 3.0
 this period (s) (:func:`slide_in_grasp`)."""
 SEAT_SINK_M = 0.04
 """``seat_sink40`` (a variant): how far the seated person sinks into the seat, m."""
+ANKLE_ROLL_RAD = np.radians(2.0)
+"""``ankle_roll2`` (a variant): both ankles' roll about the foot's long axis, rad."""
 OBJECT_FLOAT_M = 0.006
 """``obj_float6`` (a variant): how far the object alone is registered over the floor, m."""
 OBJECT_SINK_M = 0.02
@@ -264,6 +267,25 @@ def raise_object(seq_arrays: dict, dz_m: float) -> dict:
     slides on) or too low (sunk into it); its grasped faces move along with it."""
     a = _copy(seq_arrays)
     a["obj_trans"] = np.asarray(a["obj_trans"], float) + [0.0, 0.0, float(dz_m)]
+    return a
+
+
+def roll_ankles(seq_arrays: dict, angle_rad: float) -> dict:
+    """Both ankles rolled by ``angle_rad`` about the foot's long axis (the rest frame's
+    forward axis, :func:`forcelabel.rest_frame.rest_frame_axes`), the same way in the world
+    (one foot everted, the other inverted): a foot-orientation error of a body-model fit, each
+    sole's one edge up and the other into the floor; the rest of the pose stays."""
+    from forcelabel.rest_frame import rest_frame_axes
+    from forcelabel.skeleton import JOINT_NAMES
+
+    a = _copy(seq_arrays)
+    forward = rest_frame_axes(np.asarray(a["rest_offsets"], float))[2]
+    pose = np.asarray(a["pose_body"], float).reshape(len(a["pose_body"]), -1, 3).copy()
+    for name in ("left_ankle", "right_ankle"):
+        j = JOINT_NAMES.index(name) - 1  # pose_body starts at joint 1
+        turned = Rotation.from_rotvec(pose[:, j]) * Rotation.from_rotvec(angle_rad * forward)
+        pose[:, j] = turned.as_rotvec()
+    a["pose_body"] = pose.reshape(len(pose), -1)
     return a
 
 
@@ -646,6 +668,7 @@ VARIANTS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tilt2_jit": _then(tilt2, jitter_lo),
     "pose_drift": pose_drift,
     "lower40": _shifted(-0.04),
+    "ankle_roll2": lambda seq_arrays, rng=None: roll_ankles(seq_arrays, ANKLE_ROLL_RAD),
     "obj_float6": _object_raised(OBJECT_FLOAT_M),
     "obj_float6_jit": _then(_object_raised(OBJECT_FLOAT_M), jitter_lo),
     "obj_sink20": _object_raised(-OBJECT_SINK_M),
