@@ -63,6 +63,8 @@ from forcelabel.layout import CONTACT_GROUPS
 
 SOLVE_METHODS = ("force_first", "nlp")
 """The force solve's methods (:attr:`SolverConfig.method`)."""
+JOINT_TORQUE_WEIGHT = {"force_first": 3e-2, "nlp": 1e-3}
+"""Each method's default ``w_joint_torque`` (docs/decisions.md#joint-torque-weight)."""
 
 CONTACT_MODELS = ("interphys", "physpt")
 COEFFICIENTS = ("kappa", "delta", "rho", "mu")
@@ -543,7 +545,12 @@ class SolverConfig:
         squeeze between the hands, the split between the feet or between seat and feet). The
         force-first QP is solved exactly, so this term decides there even though it is tiny
         next to the residuals'; for the NLP it is below IPOPT's ``tol`` (see ``ipopt``).
-        1e-3: docs/decisions.md#joint-torque-weight.
+        None (the default) takes the method's, :data:`JOINT_TORQUE_WEIGHT`: 3e-2 for
+        ``force_first``, where effort rather than the coefficient prior then settles how
+        each foot's load spreads over a sole whose pose is a few degrees off; 1e-3 for the
+        NLP (docs/decisions.md#joint-torque-weight). It is resolved when the table is made,
+        so ``dataclasses.replace(solver, method=...)`` keeps the old method's weight unless
+        ``w_joint_torque=None`` is passed too.
     w_hand_force : weight of the hand–object forces' size (by body weight; ``force_first``):
         a person applies no more force to an object than its motion needs. Joint effort alone
         does not see a force along a straight arm, so it let the fingertips on the top of a
@@ -607,7 +614,7 @@ class SolverConfig:
     w_root_torque: float = 1e3
     w_object: float = 1e3
     w_object_torque: float = 0.01
-    w_joint_torque: float = 1e-3
+    w_joint_torque: float | None = None
     w_hand_force: float = 3.0
     w_smooth: float = 1e-3
     smooth_coefficients: tuple = ("kappa",)
@@ -636,6 +643,8 @@ class SolverConfig:
             raise ValueError(
                 f"config [solver]: method must be one of {SOLVE_METHODS}, got {self.method!r}"
             )
+        if self.w_joint_torque is None:
+            object.__setattr__(self, "w_joint_torque", JOINT_TORQUE_WEIGHT[self.method])
         if not float(self.w_hand_force) >= 0:
             raise ValueError(
                 f"config [solver]: w_hand_force must be >= 0, got {self.w_hand_force!r}"

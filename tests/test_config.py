@@ -13,10 +13,11 @@ import pytest
 from forcelabel.config import DEFAULT_IPOPT, Config, ContactLawConfig, Options, SolverConfig
 from forcelabel.kinematics import FilterConfig
 
-DEFAULT_DIGEST = "e45ff488e1220fa96500b04a4a7b681c85f351002192926959057749f407f64e"
+DEFAULT_DIGEST = "2d3e22695bfb4c72fa75f1ddf084afcb8869128eb945911fce452229016c32e5"
 """``Config().digest()``: unchanged by issue #11 (option tables merging, frozen tables),
 changed by issue #8's ``hand_calibration_m``, ``w_hand_force`` 3, ``touch_tolerance_m``, the
-rest, pitch, sink and object calibrations (defaults that change labels)."""
+rest, pitch, sink and object calibrations and the force-first joint-torque weight (defaults
+that change labels)."""
 
 
 def test_toml_round_trip_and_defaults(tmp_path):
