@@ -200,3 +200,20 @@ def test_box_lift_meets_the_targets(tmp_path):
         # least as close as the labels (norm-based ratio: 0.01 of slack)
         assert figures["torque_oracle_ratio"] <= figures["torque_norm_ratio"] + 0.01
         assert set(figures["ipopt"]) <= {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+
+
+@pytest.mark.slow
+def test_a_pushed_box_registered_over_the_floor_still_stands_on_it(tmp_path):
+    """Scenario (d), the 8 kg box pushed along the floor, 4.5 s (its shortest), with the
+    object alone registered 6 mm up (``obj_float6``): the object calibration (``[contact_law]
+    object_calibration_m``) moves its floor out to it, so the floor carries the box as in the
+    clean case. Without it the box stood on nothing and the hands carried its whole weight
+    (hand force 102 % of the box's weight off, against 14.5 clean)."""
+    pytest.importorskip("mujoco")
+    from pipelines.validate import run
+
+    cases = run("d", duration_s=4.5, out_dir=tmp_path, perturbations=["clean", "obj_float6"])["d"]
+    clean, floating = cases["clean"], cases["obj_float6"]
+    assert floating["hand_rmse_pct_obj"] < clean["hand_rmse_pct_obj"] + 1.0
+    assert floating["ground_rmse_pct_bw"] < clean["ground_rmse_pct_bw"] + 0.2
+    assert floating["torque_norm_ratio"] < clean["torque_norm_ratio"] + 0.05
