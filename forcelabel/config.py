@@ -320,7 +320,8 @@ class ContactLawConfig:
         (docs/decisions.md#scene-friction-source).
     ground_calibration_m : the most the static scene is moved, m, to where the sequence's
         planted points on the ground plane rest
-        (:func:`forcelabel.contact_geometry.planted_ground_offset_m`; 0 turns it off). A
+        (:func:`forcelabel.contact_geometry.planted_ground_height_m`, ``ground_offset_within``; 0
+        turns it off). A
         capture whose feet float by more than ``d0`` would otherwise leave the ground unable
         to carry the body. The offset is the capture's height error, so the **whole** scene
         moves by it, the plane and any scene mesh or voxel grid alike

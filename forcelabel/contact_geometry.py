@@ -165,8 +165,15 @@ def planted_ground_height_m(
     on_ground: np.ndarray | None = None,
 ) -> float | None:  # fmt: skip
     """How far above the ground plane ``ground_z_m`` the planted points rest, m (< 0: below),
-    whatever the limits: :func:`planted_ground_offset_m`'s median, None when no frame has a
-    planted point."""
+    whatever the limits; None when no frame has a planted point.
+
+    Per frame, the lowest of the points ``points_W`` (T, C, 3) m slower than
+    :data:`PLANTED_SPEED_MPS` (``velocity_W`` (T, C, 3) m/s) and, with ``on_ground`` (T, C)
+    bool, nearest to the ground plane rather than to another scene surface; the median over
+    the frames that have one. A person seated with the feet on the floor: the feet are the
+    lowest planted points, the buttocks on the seat are higher, so the height is the feet's.
+    :func:`ground_offset_within` turns it into the ground calibration's offset.
+    """
     height = np.asarray(points_W)[..., 2] - ground_z_m
     slow = np.linalg.norm(velocity_W, axis=-1) < PLANTED_SPEED_MPS
     if on_ground is not None:
@@ -176,36 +183,14 @@ def planted_ground_height_m(
     return float(np.median(lowest)) if lowest.size else None
 
 
-def planted_ground_offset_m(
-    points_W: np.ndarray,
-    velocity_W: np.ndarray,
-    ground_z_m: float,
-    limit_m: float,
-    on_ground: np.ndarray | None = None,
-    below_limit_m: float | None = None,
-) -> float:
-    """How far above the ground plane ``ground_z_m`` the planted points rest, m (< 0: below).
-
-    Per frame, the lowest of the points ``points_W`` (T, C, 3) m slower than
-    :data:`PLANTED_SPEED_MPS` (``velocity_W`` (T, C, 3) m/s) and, with ``on_ground`` (T, C)
-    bool, nearest to the ground plane rather than to another scene surface; the median over
-    the frames that have one. 0 when no frame has one or the median is more than ``limit_m``
-    above: those points do not rest on that ground (a person lying on a bed, seated with the
-    feet off the floor); or more than ``below_limit_m`` (default ``limit_m``) below, where
-    they are not standing on it either. A person seated with the feet on the floor: the feet
-    are the lowest planted points, the buttocks on the seat are higher, so the offset is the
-    feet's.
-    """
-    height = planted_ground_height_m(points_W, velocity_W, ground_z_m, on_ground)
-    return ground_offset_within(height, limit_m, below_limit_m)
-
-
 def ground_offset_within(
     height_m: float | None, limit_m: float, below_limit_m: float | None = None
 ) -> float:
     """The ground calibration's offset, m, from the planted points' height ``height_m``
     (:func:`planted_ground_height_m`): that height where it is at most ``limit_m`` above the
-    ground and ``below_limit_m`` (default ``limit_m``) below it, else 0 (and 0 for None)."""
+    ground and ``below_limit_m`` (default ``limit_m``) below it, else 0 (and 0 for None).
+    Higher, those points do not rest on that ground (a person lying on a bed, seated with the
+    feet off the floor); deeper, they do not stand on it either."""
     below = limit_m if below_limit_m is None else below_limit_m
     return height_m if height_m is not None and -below <= height_m <= limit_m else 0.0
 

@@ -188,7 +188,8 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
     g = float(np.linalg.norm(seq.gravity_mps2))
     points = body.scene_points
     motion = point_motion(body, dyn, points.joint, points.offset_m)  # p, ṗ, p̈ (W)
-    offset, limit, planted_height = 0.0, cfg.contact_law.ground_calibration_m, None
+    law = cfg.contact_law
+    offset, limit, planted_height = 0.0, law.ground_calibration_m, None
     scene = Scene.from_sequence(seq)
     if seq.scene.ground_z_m is not None and limit > 0:
         # the capture's height error, from the planted points resting on the ground plane
@@ -196,13 +197,12 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         on_ground = scene.nearest_surface(motion[0]) == 0
         ground_z = seq.scene.ground_z_m
         # a capture under the floor is calibrated as deep as a part may be sunk into it
-        below = max(limit, cfg.contact_law.sink_calibration_m)
+        below = max(limit, law.sink_calibration_m)
         planted_height = planted_ground_height_m(motion[0], motion[1], ground_z, on_ground)
         offset = ground_offset_within(planted_height, limit, below)
         scene = scene.shifted(offset)
-    source = cfg.contact_law.scene_friction_source
+    source = law.scene_friction_source
     scene_in = scene_contact_inputs(body, dyn, scene, source, motion)
-    law = cfg.contact_law
     groups = resting_groups(points.part, points.side)
     soles = {g for g, part in zip(groups, points.part) if part in SOLE_PARTS}
     rest_gaps = resting_gaps_m(scene_in, groups, law, cfg.solver.touch_tolerance_m, soles)
@@ -235,16 +235,16 @@ def prepare_stages(seq, cfg: Config, body_model_file) -> Stages:
         obj_scene_in, np.full(len(obj_scene_in.names), stages.object_offset_m)
     )
     # a hand floating off a carried object: its grasped surface moved out to it
-    carried = stages.obj_scene_in.signed_distance_m.min(axis=1) > cfg.contact_law.d0_m
+    carried = stages.obj_scene_in.signed_distance_m.min(axis=1) > law.d0_m
     sides = body.hand_points.side
-    stages.hand_offset_m = grasp_gap_m(hand_in, sides, carried, cfg.contact_law.hand_calibration_m)
+    stages.hand_offset_m = grasp_gap_m(hand_in, sides, carried, law.hand_calibration_m)
     stages.hand_in = surface_moved_out(hand_in, point_gaps_m(stages.hand_offset_m, sides))
     stages.obj_body, stages.obj_dyn = obj_body, obj_dyn
     stages.object_scene_mu, stages.object_scene_mu_source = object_scene_friction(seq, cfg)
     if stages.object_scene_mu is not None and source == "required_force":
         # the feet's friction holds the body against a push the known friction fixes
         push, slides = sliding_push_N(obj_dyn.wrench_W[:, WRENCH_FORCE], stages.obj_scene_in,
-                                      stages.object_scene_mu, cfg.contact_law)  # fmt: skip
+                                      stages.object_scene_mu, law)  # fmt: skip
         shift, on_hand = push_reaction_sources(
             push, slides, body.total_mass_kg, obj_body.mass_kg, stages.hand_in.friction_source
         )

@@ -433,9 +433,7 @@ class DynamicTerms:
             raise ValueError("stage 2 needs a normalised dataset (normalize=True)")
         self.core, self.stats, self.dtype = core, core.stats, dtype
         self.templates = templates
-        self._ground: dict[str, float] = {}
-        self._hands: dict[str, dict] = {}
-        self._objects: dict[str, float] = {}
+        self._calibration: dict[str, dict] = {}  # DynamicLoss's calibration keywords
         self._cfg: dict[str, object] = {}
         self.rest_offsets: dict[str, np.ndarray] = {}
         self._stores = [open_dataset(store) for store in core.paths]
@@ -443,9 +441,11 @@ class DynamicTerms:
             cfg = labelling_config(ds)
             for name in ds.names:
                 meta = ds.attrs(name)["meta"]
-                self._ground[name] = float(meta.get("ground_offset_m", 0.0))
-                self._hands[name] = meta.get("hand_offset_m") or {}
-                self._objects[name] = float(meta.get("object_offset_m", 0.0))
+                self._calibration[name] = {
+                    "ground_offset_m": float(meta.get("ground_offset_m", 0.0)),
+                    "hand_offset_m": meta.get("hand_offset_m") or {},
+                    "object_offset_m": float(meta.get("object_offset_m", 0.0)),
+                }
                 self._cfg[name] = cfg
                 self.rest_offsets[name] = np.asarray(meta["body"]["rest_offsets_m"], float)
         self._shared: dict[str, DynamicLoss] = {}
@@ -458,20 +458,20 @@ class DynamicTerms:
         if key is None:
             template = self.templates[name]
             cfg = self._cfg[name]
-            # the same hand and object calibrations
-            calibration = json.dumps([self._hands[name], self._objects[name]], sort_keys=True)
+            calibration = dict(self._calibration[name])
+            ground = calibration.pop("ground_offset_m")  # the rest: hand and object
             digest = hashlib.sha256(
-                (description_digest(template) + cfg.digest() + calibration).encode()
-            ).hexdigest()
-            key = self._key[name] = (digest, self._ground[name])
+                (description_digest(template) + cfg.digest()
+                 + json.dumps(calibration, sort_keys=True)).encode()
+            ).hexdigest()  # fmt: skip
+            key = self._key[name] = (digest, ground)
         if key not in self._losses:
             template = self.templates[name]
             base = self._shared.get(key[0])
             if base is None:
                 base = DynamicLoss(
-                    template, self.core.window, cfg=self._cfg[name], ground_offset_m=key[1],
-                    hand_offset_m=self._hands[name], object_offset_m=self._objects[name],
-                ).to(self.dtype)  # fmt: skip
+                    template, self.core.window, cfg=self._cfg[name], **self._calibration[name]
+                ).to(self.dtype)
                 self._shared[key[0]] = base
                 loss = base
             else:  # the same body and object: share the object's grid, own scene

@@ -15,7 +15,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from forcelabel.config import Config
-from forcelabel.contact_geometry import planted_ground_offset_m
+from forcelabel.contact_geometry import ground_offset_within, planted_ground_height_m
 from forcelabel.contact_points import point_part
 from forcelabel.geometry import GroundPlane, Scene, TriangleMesh, VoxelGrid
 from forcelabel.geometry.scene import Translated
@@ -130,9 +130,10 @@ def test_the_offset_reads_only_points_resting_on_the_ground_plane():
     assert np.abs(st.scene_in.signed_distance_m[:, heel]).min() == pytest.approx(0.0, abs=1e-6)
     # without the mask the platform would read as a 1 cm float and move the scene into the soles
     p, v = st.scene_in.points_W, np.zeros_like(st.scene_in.points_W)
-    assert planted_ground_offset_m(p, v, 0.0, 0.02) == pytest.approx(0.01, abs=1e-6)
+    offset = ground_offset_within(planted_ground_height_m(p, v, 0.0), 0.02)
+    assert offset == pytest.approx(0.01, abs=1e-6)
     on_ground = Scene.from_sequence(validate_sequence(a, "x")).nearest_surface(p) == 0
-    assert planted_ground_offset_m(p, v, 0.0, 0.02, on_ground) == 0.0
+    assert ground_offset_within(planted_ground_height_m(p, v, 0.0, on_ground), 0.02) == 0.0
 
 
 def test_scene_shifted_and_translated_surfaces():

@@ -423,7 +423,10 @@ def test_one_floating_foot_is_put_back_on_the_ground(tmp_path, capsys):
 
 
 def test_ground_offset_only_from_planted_points_within_the_limit():
-    from forcelabel.contact_geometry import planted_ground_offset_m
+    from forcelabel.contact_geometry import ground_offset_within, planted_ground_height_m
+
+    def planted_ground_offset_m(points, velocity, ground_z, limit):
+        return ground_offset_within(planted_ground_height_m(points, velocity, ground_z), limit)
 
     T, C = 10, 3
     points = np.zeros((T, C, 3))

@@ -33,7 +33,7 @@ Surfaces
     Several static surfaces answered as one (nearest ``|d|``, first listed on ties, as
     :class:`forcelabel.geometry.scene.Scene`), moved up as a whole by the labeller's ground
     calibration ``ground_offset_m`` (:meth:`forcelabel.geometry.scene.Scene.shifted`,
-    :func:`forcelabel.contact_geometry.planted_ground_offset_m`), taken here as a given
+    :func:`forcelabel.contact_geometry.planted_ground_height_m`), taken here as a given
     constant (a label store records it in meta ``ground_offset_m``).
 
 Interpolation error of a grid (spacing ``h``)
